@@ -1,0 +1,89 @@
+// YAML experiment configs with errors that name the file, line and key.
+// A command reads only the sections it uses; each reader lists its allowed keys (check_keys),
+// so a misspelt key is an error, never silently ignored.
+#pragma once
+#include <memory>
+#include <string>
+#include <typeinfo>
+#include <vector>
+
+#include <yaml-cpp/yaml.h>
+
+#include "core/error.hpp"
+
+namespace momp {
+
+class ConfigNode {
+ public:
+  /// Parses a YAML file; a syntax error names file and line.
+  static ConfigNode load_file(const std::string& path);
+  /// Parses YAML text (tests, --set values); `origin` stands in for the file name in errors.
+  static ConfigNode load_string(const std::string& text, const std::string& origin);
+
+  /// Applies `a.b.c=value` (value parsed as YAML) to this root. Creates missing keys: the
+  /// reader's check_keys then rejects unknown ones, naming "--set".
+  void apply_override(const std::string& assignment);
+
+  bool defined() const { return node_.IsDefined() && !node_.IsNull(); }
+  bool is_map() const { return node_.IsMap(); }
+  bool has(const std::string& key) const;
+  /// Child node (may be undefined); its errors name the dotted path.
+  ConfigNode child(const std::string& key) const;
+  /// A required map section.
+  ConfigNode section(const std::string& key) const;
+  std::vector<std::string> keys() const;
+  /// Rejects keys not in `allowed`, listing the valid ones.
+  void check_keys(const std::vector<std::string>& allowed) const;
+
+  template <class T>
+  T get(const std::string& key, const T& fallback) const {
+    return has(key) ? convert<T>(key) : fallback;
+  }
+  template <class T>
+  T require(const std::string& key) const {
+    if (!has(key)) fail(key, "required key is missing");
+    return convert<T>(key);
+  }
+  /// "file:line: key 'a.b'" for messages about this node or one of its keys.
+  std::string where(const std::string& key = "") const;
+  [[noreturn]] void fail(const std::string& key, const std::string& what) const;
+
+  const std::string& file() const { return *file_; }
+  const std::string& path() const { return path_; }
+  const YAML::Node& yaml() const { return node_; }
+
+ private:
+  ConfigNode(YAML::Node node, std::shared_ptr<std::string> file, std::string path)
+      : node_(std::move(node)), file_(std::move(file)), path_(std::move(path)) {}
+  std::string key_path(const std::string& key) const {
+    return path_.empty() ? key : (key.empty() ? path_ : path_ + "." + key);
+  }
+  template <class T>
+  T convert(const std::string& key) const {
+    try {
+      return node_[key].as<T>();
+    } catch (const YAML::Exception&) {
+      fail(key, std::string("expected ") + type_name<T>() + ", got '" + scalar_text(key) + "'");
+    }
+  }
+  std::string scalar_text(const std::string& key) const;
+  template <class T>
+  static const char* type_name();
+
+  YAML::Node node_;
+  std::shared_ptr<std::string> file_;
+  std::string path_;
+};
+
+template <> inline const char* ConfigNode::type_name<int>() { return "an integer"; }
+template <> inline const char* ConfigNode::type_name<long>() { return "an integer"; }
+template <> inline const char* ConfigNode::type_name<unsigned long>() { return "a non-negative integer"; }
+template <> inline const char* ConfigNode::type_name<double>() { return "a number"; }
+template <> inline const char* ConfigNode::type_name<float>() { return "a number"; }
+template <> inline const char* ConfigNode::type_name<bool>() { return "true or false"; }
+template <> inline const char* ConfigNode::type_name<std::string>() { return "a string"; }
+template <> inline const char* ConfigNode::type_name<std::vector<int>>() { return "a list of integers"; }
+template <> inline const char* ConfigNode::type_name<std::vector<double>>() { return "a list of numbers"; }
+template <> inline const char* ConfigNode::type_name<std::vector<std::string>>() { return "a list of strings"; }
+
+}  // namespace momp

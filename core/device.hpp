@@ -1,0 +1,199 @@
+// The OpenCL device: discovery, context and in-order queue, the program cache, the buffer pool,
+// explicit host<->device copies, kernel launches, and counters that benchmarks read.
+// Nothing here assumes the device is a CPU: PoCL is only the default choice.
+#pragma once
+#include <CL/cl.h>
+
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "core/error.hpp"
+
+namespace momp {
+
+/// "CL_INVALID_VALUE" for -30, etc.
+const char* cl_error_name(cl_int code);
+void throw_cl_error(const char* call, cl_int code, const char* file, int line);
+
+}  // namespace momp
+
+/// MOMP_CL_CHECK(clFinish(q)): throws DeviceError naming the call and the CL_* code.
+#define MOMP_CL_CHECK(call)                                                           \
+  do {                                                                                \
+    cl_int momp_cl_err_ = (call);                                                     \
+    if (momp_cl_err_ != CL_SUCCESS) ::momp::throw_cl_error(#call, momp_cl_err_, __FILE__, __LINE__); \
+  } while (0)
+
+namespace momp {
+
+/// `-D` definitions for a kernel build; the text is part of the program-cache key.
+class KernelOptions {
+ public:
+  KernelOptions& def(const std::string& name, long value);
+  KernelOptions& def(const std::string& name, const std::string& value);
+  KernelOptions& def(const std::string& name) { return def(name, std::string("1")); }
+  const std::string& str() const { return text_; }
+
+ private:
+  std::string text_;
+};
+
+struct DeviceInfo {
+  std::string platform, name, vendor, driver, version;
+  bool is_cpu = false;
+  unsigned compute_units = 0;
+  size_t max_work_group = 0;
+  uint64_t global_mem_bytes = 0;
+  bool fp64 = false, fp16 = false;
+  /// One line for logs and benchmark rows.
+  std::string summary() const;
+};
+
+/// Counters of work that costs time; benchmarks read differences of these.
+struct DeviceCounters {
+  uint64_t launches = 0;
+  uint64_t host_syncs = 0;          ///< clFinish and blocking copies
+  uint64_t copies_to_device = 0, copies_to_host = 0;
+  uint64_t bytes_to_device = 0, bytes_to_host = 0;
+  uint64_t buffer_allocations = 0;  ///< real clCreateBuffer calls
+  uint64_t pool_reuses = 0;         ///< allocations served from the pool
+  uint64_t program_builds = 0, program_cache_hits = 0;
+};
+
+class Device;
+
+/// Device memory owned by a shared_ptr; returns itself to the device's pool when released.
+class Storage {
+ public:
+  Storage(std::shared_ptr<Device> device, cl_mem mem, size_t bytes)
+      : device_(std::move(device)), mem_(mem), bytes_(bytes) {}
+  ~Storage();
+  Storage(const Storage&) = delete;
+  Storage& operator=(const Storage&) = delete;
+  cl_mem mem() const { return mem_; }
+  size_t bytes() const { return bytes_; }
+  Device& device() const { return *device_; }
+
+ private:
+  std::shared_ptr<Device> device_;
+  cl_mem mem_;
+  size_t bytes_;
+};
+
+/// A 1-3 dimensional launch range.
+struct Range {
+  size_t dims = 1;
+  size_t size[3] = {1, 1, 1};
+  Range(size_t x) : dims(1), size{x, 1, 1} {}
+  Range(size_t x, size_t y) : dims(2), size{x, y, 1} {}
+  Range(size_t x, size_t y, size_t z) : dims(3), size{x, y, z} {}
+};
+
+inline size_t round_up(size_t n, size_t multiple) { return (n + multiple - 1) / multiple * multiple; }
+
+void set_kernel_arg(cl_kernel k, cl_uint& index, int value);
+void set_kernel_arg(cl_kernel k, cl_uint& index, unsigned value);
+void set_kernel_arg(cl_kernel k, cl_uint& index, float value);
+void set_kernel_arg(cl_kernel k, cl_uint& index, uint64_t value);
+void set_kernel_arg(cl_kernel k, cl_uint& index, cl_mem value);
+
+/// A built kernel. launch() sets every argument then enqueues; it never waits.
+/// Tensor arguments go in as (buffer, ulong element offset) pairs (core/tensor.hpp).
+class Kernel {
+ public:
+  Kernel() = default;
+  Kernel(Device* device, cl_kernel kernel, std::string name)
+      : device_(device), kernel_(kernel), name_(std::move(name)) {}
+
+  template <class... Args>
+  void launch(Range global, Range local, const Args&... args) const {
+    cl_uint index = 0;
+    (set_kernel_arg(kernel_, index, args), ...);
+    enqueue(global, local);
+  }
+  const std::string& name() const { return name_; }
+  bool valid() const { return kernel_ != nullptr; }
+  /// CL_KERNEL_WORK_GROUP_SIZE for this device.
+  size_t max_work_group() const;
+
+ private:
+  void enqueue(Range global, Range local) const;
+  Device* device_ = nullptr;
+  cl_kernel kernel_ = nullptr;
+  std::string name_;
+};
+
+struct PlatformListing {
+  std::string platform;
+  std::vector<DeviceInfo> devices;
+};
+
+class Device : public std::enable_shared_from_this<Device> {
+ public:
+  /// Opens a device from `spec`: "" ($MOMP_DEVICE, else the first CPU device, else the first
+  /// device), "P:D" indices, or a case-insensitive substring of the platform or device name.
+  /// No platform at all: DeviceError saying how to install PoCL.
+  static std::shared_ptr<Device> open(const std::string& spec = "");
+  static std::vector<PlatformListing> list();
+
+  Device(cl_platform_id platform, cl_device_id device);
+  ~Device();
+  Device(const Device&) = delete;
+  Device& operator=(const Device&) = delete;
+
+  const DeviceInfo& info() const { return info_; }
+  cl_context context() const { return context_; }
+  cl_command_queue queue() const { return queue_; }
+  cl_device_id id() const { return device_; }
+
+  /// Kernel `kernel` from program kernels/<program>.cl built with `options`. Built once per
+  /// (source hash, options) and cached here; a build failure throws BuildError with the log.
+  Kernel kernel(const std::string& program, const std::string& kernel,
+                const KernelOptions& options = {});
+
+  /// Device memory of at least `bytes`, from the size-bucketed pool when possible.
+  std::shared_ptr<Storage> allocate(size_t bytes);
+  void write(const Storage& dst, size_t offset_bytes, size_t bytes, const void* src);
+  void read(const Storage& src, size_t offset_bytes, size_t bytes, void* dst);
+  void copy(const Storage& src, size_t src_offset, const Storage& dst, size_t dst_offset,
+            size_t bytes);
+  void fill_zero(const Storage& dst, size_t offset_bytes, size_t bytes);
+  /// Waits for all queued work (a host synchronisation, counted).
+  void finish();
+
+  /// Device-side time in ms between two markers enqueued around some work (profiling queue).
+  cl_event marker();
+  double elapsed_ms(cl_event start, cl_event end);
+
+  DeviceCounters& counters() { return counters_; }
+  size_t pooled_bytes() const;
+  void empty_pool();
+
+ private:
+  friend class Storage;
+  friend class Kernel;
+  void release(cl_mem mem, size_t bytes);
+
+  cl_platform_id platform_;
+  cl_device_id device_;
+  cl_context context_ = nullptr;
+  cl_command_queue queue_ = nullptr;
+  DeviceInfo info_;
+  DeviceCounters counters_;
+
+  mutable std::mutex mutex_;
+  std::map<std::string, cl_program> programs_;
+  std::map<std::string, cl_kernel> kernels_;
+  std::multimap<size_t, cl_mem> pool_;
+  int debug_level_ = 0;
+};
+
+/// MOMP_DEBUG as an integer (0 when unset).
+int debug_level();
+
+}  // namespace momp

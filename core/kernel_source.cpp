@@ -1,0 +1,84 @@
+#include "core/kernel_source.hpp"
+
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <regex>
+#include <sstream>
+
+#include "core/error.hpp"
+
+namespace momp {
+
+uint64_t fnv1a(const std::string& text) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : text) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+namespace {
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw Error("MOMP_KERNEL_DIR: cannot read " + path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// Same inlining rule as cmake/embed_kernels.cmake: #include "x.h" -> text of dir/x.h.
+std::string inline_includes(const std::string& dir, std::string text) {
+  static const std::regex inc("#include \"([A-Za-z0-9_]+\\.h)\"");
+  std::smatch m;
+  while (std::regex_search(text, m, inc)) {
+    std::string header = read_file(dir + "/" + m[1].str());
+    text = m.prefix().str() + header + m.suffix().str();
+  }
+  return text;
+}
+
+}  // namespace
+
+const KernelSource& kernel_source(const std::string& name) {
+  static std::mutex mutex;
+  static std::map<std::string, KernelSource> loaded;
+  std::lock_guard<std::mutex> lock(mutex);
+  auto it = loaded.find(name);
+  if (it != loaded.end()) return it->second;
+
+  std::string text;
+  bool found = false;
+  if (const char* dir = std::getenv("MOMP_KERNEL_DIR"); dir && *dir) {
+    std::ifstream probe(std::string(dir) + "/" + name + ".cl");
+    if (probe) {
+      text = inline_includes(dir, read_file(std::string(dir) + "/" + name + ".cl"));
+      found = true;
+    }
+  }
+  if (!found) {
+    for (const auto& k : embedded_kernels())
+      if (k.name == name) {
+        text = k.text;
+        found = true;
+      }
+  }
+  if (!found) {
+    std::string known;
+    for (const auto& n : kernel_names()) known += (known.empty() ? "" : ", ") + n;
+    throw Error("no kernel source named '" + name + "'; known: " + known);
+  }
+  KernelSource src{name, text, fnv1a(text)};
+  return loaded.emplace(name, std::move(src)).first->second;
+}
+
+std::vector<std::string> kernel_names() {
+  std::vector<std::string> out;
+  for (const auto& k : embedded_kernels()) out.push_back(k.name);
+  return out;
+}
+
+}  // namespace momp

@@ -1,0 +1,17 @@
+# One Catch2 executable; ctest lists every TEST_CASE. A test that needs ../shared/data (or torch)
+# and finds it missing prints "SKIPPED: <reason>", which ctest reports as skipped, never passed.
+find_package(Catch2 2 REQUIRED)
+include(Catch)
+
+file(GLOB MOMP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_executable(momp_tests ${MOMP_TEST_SOURCES})
+target_link_libraries(momp_tests PRIVATE momp_objects momp_core Catch2::Catch2)
+target_compile_definitions(momp_tests PRIVATE
+  MOMP_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+  MOMP_BINARY="$<TARGET_FILE:momp>")
+momp_target_defaults(momp_tests)
+add_dependencies(momp_tests momp)
+
+catch_discover_tests(momp_tests
+  PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:"
+  ENVIRONMENT "POCL_CACHE_DIR=${PROJECT_BINARY_DIR}/pocl-cache")
