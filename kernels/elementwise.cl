@@ -40,3 +40,11 @@ __kernel void bias_add(const uint rows, const uint cols, CTENSOR(float, x), CTEN
   const uint i = get_global_id(0);
   if (i < rows * cols) AT(y)[i] = AT(x)[i] + AT(bias)[i % cols];
 }
+
+// 2-D strided block copy: dst[r * dst_stride + c] = src[r * src_stride + c] for r < rows,
+// c < cols. Slices, concatenation and their backward passes are all this one kernel.
+__kernel void copy_block(const uint rows, const uint cols, CTENSOR(float, src),
+                         const uint src_stride, TENSOR(float, dst), const uint dst_stride) {
+  const uint c = get_global_id(0), r = get_global_id(1);
+  if (c < cols && r < rows) AT(dst)[(ulong)r * dst_stride + c] = AT(src)[(ulong)r * src_stride + c];
+}

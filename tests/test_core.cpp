@@ -1,0 +1,239 @@
+// Core runtime: device, program cache, errors, pool, tensors, harness self-checks.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "core/basic_ops.hpp"
+#include "core/config.hpp"
+#include "core/kernel_source.hpp"
+#include "core/opcase.hpp"
+#include "tests/test_device.hpp"
+
+using namespace momp;
+using momp::test::test_device;
+
+TEST_CASE("device opens and reports itself", "[core]") {
+  Device& d = test_device();
+  CHECK(!d.info().name.empty());
+  CHECK(d.info().compute_units >= 1);
+  CHECK(d.info().summary().find(d.info().name) != std::string::npos);
+  CHECK(!Device::list().empty());
+}
+
+TEST_CASE("unknown device spec names it", "[core]") {
+  try {
+    Device::open("no-such-device-xyz");
+    FAIL("expected DeviceError");
+  } catch (const DeviceError& e) {
+    CHECK(std::string(e.what()).find("no-such-device-xyz") != std::string::npos);
+  }
+}
+
+TEST_CASE("a second identical kernel request is a program cache hit", "[core]") {
+  Device& d = test_device();
+  KernelOptions opts;
+  opts.def("MOMP_TEST_CACHE_KEY", 17);  // a key no other test builds
+  auto before = d.counters();
+  d.kernel("elementwise", "add", opts);
+  auto mid = d.counters();
+  CHECK(mid.program_builds == before.program_builds + 1);
+  d.kernel("elementwise", "add", opts);
+  d.kernel("elementwise", "mul", opts);  // same program, other kernel: no rebuild
+  auto after = d.counters();
+  CHECK(after.program_builds == mid.program_builds);
+  CHECK(after.program_cache_hits == mid.program_cache_hits + 2);
+  opts.def("EXTRA", 1);  // different options: a new build
+  d.kernel("elementwise", "add", opts);
+  CHECK(d.counters().program_builds == after.program_builds + 1);
+}
+
+TEST_CASE("a kernel build failure throws BuildError with the log", "[core]") {
+  Device& d = test_device();
+  auto dir = std::filesystem::temp_directory_path() / "momp_test_kernels";
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / "broken_for_test.cl") << "__kernel void k(__global float* x) { x[0] = undefined_symbol; }\n";
+  setenv("MOMP_KERNEL_DIR", dir.c_str(), 1);
+  try {
+    d.kernel("broken_for_test", "k");
+    unsetenv("MOMP_KERNEL_DIR");
+    FAIL("expected BuildError");
+  } catch (const BuildError& e) {
+    unsetenv("MOMP_KERNEL_DIR");
+    CHECK(e.program() == "broken_for_test");
+    CHECK(e.log().find("undefined_symbol") != std::string::npos);
+    CHECK(std::string(e.what()).find("broken_for_test") != std::string::npos);
+  }
+}
+
+TEST_CASE("an unknown kernel source lists the known ones", "[core]") {
+  try {
+    kernel_source("no_such_kernel");
+    FAIL("expected Error");
+  } catch (const Error& e) {
+    CHECK(std::string(e.what()).find("elementwise") != std::string::npos);
+  }
+}
+
+TEST_CASE("an unknown kernel name inside a program names both", "[core]") {
+  try {
+    test_device().kernel("elementwise", "no_such_function");
+    FAIL("expected DeviceError");
+  } catch (const DeviceError& e) {
+    CHECK(std::string(e.what()).find("no_such_function") != std::string::npos);
+    CHECK(std::string(e.what()).find("CL_INVALID_KERNEL_NAME") != std::string::npos);
+  }
+}
+
+TEST_CASE("the buffer pool serves a steady-state loop without new allocations", "[core]") {
+  Device& d = test_device();
+  auto step = [&] {
+    Tensor a = Tensor::empty(d, {33, 65});
+    Tensor b = Tensor::empty(d, {33, 65});
+    Tensor c = Tensor::empty(d, {1000});
+    add(a, b, a);
+  };
+  step();
+  step();
+  auto before = d.counters().buffer_allocations;
+  for (int i = 0; i < 5; ++i) step();
+  d.finish();
+  CHECK(d.counters().buffer_allocations == before);
+}
+
+TEST_CASE("tensor views, slices and host copies", "[core]") {
+  Device& d = test_device();
+  std::vector<float> v(24);
+  for (size_t i = 0; i < v.size(); ++i) v[i] = (float)i;
+  Tensor t = Tensor::from_host(d, {4, 6}, v);
+  Tensor s = t.slice(1, 3);
+  CHECK(s.shape() == Shape{2, 6});
+  CHECK(s.offset() == 6);
+  auto sv = s.to_host();
+  CHECK(sv.front() == 6.0f);
+  CHECK(sv.back() == 17.0f);
+  Tensor r = t.view({2, 12});
+  CHECK(r.to_host() == v);
+  CHECK_THROWS_AS(t.view({5, 5}), ShapeError);
+  CHECK_THROWS_AS(t.slice(3, 5), ShapeError);
+  CHECK_THROWS_AS(t.copy_from_host(std::vector<float>(3)), ShapeError);
+  auto syncs = d.counters().host_syncs;
+  t.to_host();
+  CHECK(d.counters().host_syncs == syncs + 1);
+}
+
+TEST_CASE("ops reject mismatched shapes, naming them", "[core]") {
+  Device& d = test_device();
+  Tensor a = Tensor::zeros(d, {3, 4}), b = Tensor::zeros(d, {4, 3});
+  try {
+    add(a, b, a);
+    FAIL("expected ShapeError");
+  } catch (const ShapeError& e) {
+    CHECK(std::string(e.what()).find("[4, 3]") != std::string::npos);
+  }
+  CHECK_THROWS_AS(bias_add(a, Tensor::zeros(d, {3}), a), ShapeError);
+}
+
+TEST_CASE("launch counters count launches", "[core]") {
+  Device& d = test_device();
+  Tensor a = Tensor::zeros(d, {10});
+  auto before = d.counters().launches;
+  add(a, a, a);
+  relu(a, a);
+  CHECK(d.counters().launches == before + 2);
+}
+
+TEST_CASE("guard zones catch an out-of-bounds write", "[core][harness]") {
+  Device& d = test_device();
+  GuardedTensor g(d, {8});
+  CHECK(g.check_guards().ok);
+  // Write one element past the end through a wider view of the same storage.
+  Tensor wide(g.tensor().storage(), g.tensor().offset(), {9}, DType::f32);
+  wide.copy_from_host(std::vector<float>(9, 1.0f));
+  CloseReport r = g.check_guards();
+  CHECK(!r.ok);
+  CHECK(r.message.find("past its end") != std::string::npos);
+}
+
+TEST_CASE("require_close reports the worst element and mismatches", "[core][harness]") {
+  CloseReport ok = require_close(std::vector<float>{1, 2, 3}, std::vector<double>{1, 2, 3.0000001}, 1e-6, 0);
+  CHECK(ok.ok);
+  CloseReport bad = require_close(std::vector<float>{1, 2, 4}, std::vector<double>{1, 2, 3}, 1e-6, 0);
+  CHECK(!bad.ok);
+  CHECK(bad.worst == 2);
+  CHECK(bad.mismatches == 1);
+  CHECK(bad.message.find("[2] got 4") != std::string::npos);
+  CHECK(!require_close(std::vector<float>{NAN}, std::vector<double>{0}, 1, 1).ok);
+}
+
+TEST_CASE("check_gradient accepts a right gradient and rejects a wrong one", "[core][harness]") {
+  std::vector<double> x = {0.3, -1.2, 2.0};
+  auto f = [](const std::vector<double>& v) { return v[0] * v[0] + std::sin(v[1]) + v[0] * v[2]; };
+  std::vector<float> right = {float(2 * 0.3 + 2.0), float(std::cos(-1.2)), 0.3f};
+  CHECK(check_gradient(right, f, x, 1e-3, 10, 1e-4, 1e-6, "f").ok);
+  std::vector<float> wrong = right;
+  wrong[1] += 0.01f;
+  CHECK(!check_gradient(wrong, f, x, 1e-3, 10, 1e-4, 1e-6, "f").ok);
+}
+
+TEST_CASE("relu backward matches finite differences of the host reference", "[core][grad]") {
+  Device& d = test_device();
+  HostRng rng(5);
+  const size_t n = 300;
+  std::vector<float> x = rng.uniform_vector(n), dy = rng.uniform_vector(n);
+  Tensor tx = Tensor::from_host(d, {n}, x), tdy = Tensor::from_host(d, {n}, dy);
+  Tensor dx = Tensor::empty(d, {n});
+  relu_backward(tx, tdy, 0.0f, dx);
+  std::vector<double> xd(x.begin(), x.end());
+  auto loss = [&](const std::vector<double>& v) {
+    double s = 0;
+    for (size_t i = 0; i < n; ++i) s += (v[i] > 0 ? v[i] : 0) * dy[i];
+    return s;
+  };
+  // Points within 2*eps of the kink at 0 are not differentiable there: skip them.
+  auto near_kink = [&](size_t i) { return std::fabs(x[i]) < 1e-2; };
+  CloseReport r = check_gradient(dx.to_host(), loss, xd, 1e-3, 100, 1e-4, 1e-6, "relu dx", near_kink);
+  INFO(r.message);
+  CHECK(r.ok);
+}
+
+TEST_CASE("config errors name file, line and key", "[core][config]") {
+  ConfigNode root = ConfigNode::load_string("data:\n  skip_frames: two\n  trg: skels\n", "exp.yaml");
+  ConfigNode data = root.section("data");
+  try {
+    data.get<int>("skip_frames", 1);
+    FAIL("expected ConfigError");
+  } catch (const ConfigError& e) {
+    std::string m = e.what();
+    CHECK(m.find("exp.yaml:2") != std::string::npos);
+    CHECK(m.find("data.skip_frames") != std::string::npos);
+    CHECK(m.find("an integer") != std::string::npos);
+  }
+  try {
+    data.check_keys({"skip_frames"});
+    FAIL("expected ConfigError");
+  } catch (const ConfigError& e) {
+    CHECK(std::string(e.what()).find("exp.yaml:3: key 'data.trg': unknown key") != std::string::npos);
+  }
+  CHECK_THROWS_AS(root.section("model"), ConfigError);
+  CHECK_THROWS_AS(ConfigNode::load_string("a: [1, 2\n", "bad.yaml"), ConfigError);
+}
+
+TEST_CASE("--set overrides parse YAML values and create keys", "[core][config]") {
+  ConfigNode root = ConfigNode::load_string("training:\n  lr: 0.001\n", "exp.yaml");
+  root.apply_override("training.lr=0.0005");
+  root.apply_override("training.stage=bcd");
+  root.apply_override("model.heads=4");
+  CHECK(root.section("training").get<double>("lr", 0) == Approx(0.0005));
+  CHECK(root.section("training").get<std::string>("stage", "") == "bcd");
+  CHECK(root.section("model").get<int>("heads", 0) == 4);
+  try {
+    root.section("model").check_keys({"layers"});
+    FAIL("expected ConfigError");
+  } catch (const ConfigError& e) {
+    CHECK(std::string(e.what()).find("--set") != std::string::npos);
+  }
+  CHECK_THROWS_AS(root.apply_override("novalue"), ConfigError);
+}
