@@ -81,6 +81,12 @@ void reduce_all(const Tensor& x, const Tensor& y, bool mean) {
       .launch(1, 1, (unsigned)parts, partial, mean ? (float)n : 1.0f, y);
 }
 
+void broadcast_scalar(const Tensor& s, float factor, float beta, const Tensor& y) {
+  check_shape("broadcast_scalar", "s", s, {1});
+  elementwise(y.device(), "broadcast_scalar")
+      .launch(y.numel(), kLocal, (unsigned)y.numel(), s, factor, beta, y);
+}
+
 void copy_block(const Tensor& src, size_t src_stride, const Tensor& dst, size_t dst_stride,
                 size_t rows, size_t cols) {
   if (rows == 0 || cols == 0) return;

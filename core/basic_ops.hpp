@@ -27,6 +27,9 @@ void reduce_last(const Tensor& x, const Tensor& y, bool mean);
 /// y[0] = sum (mean) of every element, in a fixed order (deterministic). y has shape [1].
 void reduce_all(const Tensor& x, const Tensor& y, bool mean);
 
+/// y = beta * y + factor * s[0] for every element of y (s has one element).
+void broadcast_scalar(const Tensor& s, float factor, float beta, const Tensor& y);
+
 /// dst rows x cols block = src block, each with its own row stride (in elements).
 void copy_block(const Tensor& src, size_t src_stride, const Tensor& dst, size_t dst_stride,
                 size_t rows, size_t cols);

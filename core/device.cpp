@@ -422,12 +422,13 @@ void Device::copy(const Storage& src, size_t src_offset, const Storage& dst, siz
                                     0, nullptr, nullptr));
 }
 
-void Device::fill_zero(const Storage& dst, size_t offset_bytes, size_t bytes) {
+void Device::fill(const Storage& dst, size_t offset_bytes, size_t bytes, float value) {
   if (bytes == 0) return;
-  const cl_uint zero = 0;
-  size_t pattern = (offset_bytes % 4 == 0 && bytes % 4 == 0) ? 4 : 1;
-  MOMP_CL_CHECK(clEnqueueFillBuffer(queue_, dst.mem(), &zero, pattern, offset_bytes, bytes, 0,
-                                    nullptr, nullptr));
+  MOMP_CHECK(offset_bytes % 4 == 0 && bytes % 4 == 0, "fill: unaligned float range");
+  const cl_float pattern = value;
+  MOMP_CL_CHECK(clEnqueueFillBuffer(queue_, dst.mem(), &pattern, sizeof(pattern), offset_bytes,
+                                    bytes, 0, nullptr, nullptr));
+  ++counters_.launches;  // a fill is device work like a kernel
 }
 
 void Device::finish() {

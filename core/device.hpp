@@ -68,6 +68,7 @@ struct DeviceCounters {
 class Device;
 
 /// Device memory owned by a shared_ptr; returns itself to the device's pool when released.
+/// Reuse while queued kernels still use it is safe because the queue is in-order.
 class Storage {
  public:
   Storage(std::shared_ptr<Device> device, cl_mem mem, size_t bytes)
@@ -162,7 +163,8 @@ class Device : public std::enable_shared_from_this<Device> {
   void read(const Storage& src, size_t offset_bytes, size_t bytes, void* dst);
   void copy(const Storage& src, size_t src_offset, const Storage& dst, size_t dst_offset,
             size_t bytes);
-  void fill_zero(const Storage& dst, size_t offset_bytes, size_t bytes);
+  /// Sets `bytes / 4` floats to `value` on the device (no host wait).
+  void fill(const Storage& dst, size_t offset_bytes, size_t bytes, float value);
   /// Waits for all queued work (a host synchronisation, counted).
   void finish();
 

@@ -83,7 +83,7 @@ void Tensor::copy_from(const Tensor& src) const {
   device().copy(*src.storage_, src.offset_ * 4, *storage_, offset_ * 4, numel() * 4);
 }
 
-void Tensor::fill_zero() const { device().fill_zero(*storage_, offset_ * 4, numel() * 4); }
+void Tensor::fill(float value) const { device().fill(*storage_, offset_ * 4, numel() * 4, value); }
 
 Tensor Tensor::view(const Shape& shape) const {
   MOMP_REQUIRE(shape_numel(shape) == numel(), ShapeError,

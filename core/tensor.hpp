@@ -36,7 +36,9 @@ class Tensor {
   void copy_from_host_i32(const std::vector<int32_t>& values) const;
   /// Device-to-device copy of all elements (shapes must hold the same count).
   void copy_from(const Tensor& src) const;
-  void fill_zero() const;
+  void fill_zero() const { fill(0.0f); }
+  /// Every element = value (f32; for i32 only 0 is meaningful). No host wait.
+  void fill(float value) const;
 
   /// Same storage, new shape with the same element count.
   Tensor view(const Shape& shape) const;

@@ -48,3 +48,14 @@ __kernel void copy_block(const uint rows, const uint cols, CTENSOR(float, src),
   const uint c = get_global_id(0), r = get_global_id(1);
   if (c < cols && r < rows) AT(dst)[(ulong)r * dst_stride + c] = AT(src)[(ulong)r * src_stride + c];
 }
+
+// y = beta * y + factor * s[0] for n elements: the backward of a full sum or mean, whose
+// upstream gradient s is a one-element tensor that stays on the device.
+__kernel void broadcast_scalar(const uint n, CTENSOR(float, s), const float factor,
+                               const float beta, TENSOR(float, y)) {
+  const uint i = get_global_id(0);
+  if (i < n) {
+    const float g = factor * AT(s)[0];
+    AT(y)[i] = beta == 0.0f ? g : beta * AT(y)[i] + g;
+  }
+}

@@ -12,6 +12,9 @@ target_compile_definitions(momp_tests PRIVATE
 momp_target_defaults(momp_tests)
 add_dependencies(momp_tests momp)
 
+# One PoCL kernel cache for every build of the suite (release and sanitizer passes share it).
+set(MOMP_POCL_CACHE_DIR "${PROJECT_BINARY_DIR}/pocl-cache" CACHE PATH "POCL_CACHE_DIR for ctest")
 catch_discover_tests(momp_tests
   PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:"
-  ENVIRONMENT "POCL_CACHE_DIR=${PROJECT_BINARY_DIR}/pocl-cache")
+  ENVIRONMENT "POCL_CACHE_DIR=${MOMP_POCL_CACHE_DIR}"
+  DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,61 @@
+// Parameter groups: each group's values, gradients and Adam moments live in four flat device
+// buffers; a parameter is a view into them (DESIGN.md). One launch updates a group, one fill
+// zeroes its gradients, and freezing it is one flag that the ops read at forward time.
+#pragma once
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/autograd.hpp"
+
+namespace momp {
+
+enum class Init { zeros, ones, xavier_uniform, normal_001 };
+
+struct Param {
+  std::string name;  ///< full module path, e.g. "encoder.layers.0.attn.q.weight"
+  Shape shape;
+  Init init = Init::xavier_uniform;
+  size_t offset = 0;  ///< in floats, into the group's flat buffers (aligned to 16)
+  Var var;            ///< valid after ParamGroup::finalize()
+};
+
+class ParamGroup {
+ public:
+  explicit ParamGroup(std::string name) : name_(std::move(name)) {}
+  const std::string& name() const { return name_; }
+
+  /// Declares a parameter (before finalize). The returned pointer stays valid.
+  Param* add(const std::string& name, const Shape& shape, Init init);
+  /// Allocates the flat buffers and initialises every parameter from `seed` (host RNG, one upload).
+  void finalize(Device& device, uint64_t seed);
+  bool finalized() const { return values_.defined(); }
+
+  /// Whether this step's ops record gradients for the group (training stages flip it).
+  void set_requires_grad(bool on);
+  bool requires_grad() const { return requires_grad_; }
+  /// One fill launch over the group's gradient buffer.
+  void zero_grad();
+
+  size_t size() const { return size_; }  ///< floats including alignment padding
+  size_t count() const;                  ///< parameters proper (no padding)
+  const std::vector<std::unique_ptr<Param>>& params() const { return params_; }
+  const Tensor& values() const { return values_; }
+  const Tensor& grads() const { return grads_; }
+  const Tensor& adam_m() const { return m_; }
+  const Tensor& adam_v() const { return v_; }
+
+ private:
+  std::string name_;
+  std::vector<std::unique_ptr<Param>> params_;
+  size_t size_ = 0;
+  bool requires_grad_ = true;
+  Tensor values_, grads_, m_, v_;
+};
+
+/// Host-side initial values of one parameter (Xavier-uniform with gain 1 for >= 2 dims, as PT).
+std::vector<float> initial_values(const Param& p, uint64_t seed);
+
+}  // namespace momp
