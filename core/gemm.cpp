@@ -1,0 +1,239 @@
+// Host side of kernels/gemm.cl: shape checks, variant and launch-size choice, the trans_b
+// scratch transpose, and the two-pass bias gradient.
+#include "core/gemm.hpp"
+
+#include <algorithm>
+#include <sstream>
+
+namespace momp {
+namespace {
+
+// Register block per work-item (kernels/gemm.cl MR x 16*NV). 8 x 32 keeps 16 float16
+// accumulators plus 2 B vectors in the 32 AVX-512 registers and loads 10 values per 16 FMAs.
+constexpr size_t kMR = 8;
+constexpr size_t kKU = 8;
+
+struct GemmVariant {
+  size_t nv;    // float16 vectors per work-item
+  bool edge;    // general bounds handling
+  bool narrow;  // N < 16 * nv: clamped scalar B loads
+};
+
+GemmVariant choose_variant(size_t m, size_t n) {
+  GemmVariant v{};
+  v.nv = n >= 32 ? 2 : 1;
+  v.narrow = n < 16 * v.nv;
+  v.edge = v.narrow || m % kMR != 0 || n % (16 * v.nv) != 0;
+  return v;
+}
+
+// Fixed local sizes (PoCL compiles once per local size, DESIGN.md): dimension 0 walks the column
+// blocks of one row block, so the MR rows of A stay in L1 while B streams from L2.
+Range gemm_local(size_t col_blocks) {
+  size_t l0 = col_blocks >= 8 ? 8 : col_blocks >= 4 ? 4 : col_blocks >= 2 ? 2 : 1;
+  return Range(l0, 8, 1);
+}
+
+std::string dims_str(size_t rows, size_t cols) {
+  return "[" + std::to_string(rows) + ", " + std::to_string(cols) + "]";
+}
+
+// The last element an operand touches must lie inside its tensor.
+void check_fits(const char* what, const Tensor& t, size_t rows, size_t cols, const GemmOperand& op,
+                size_t outer, size_t inner) {
+  MOMP_REQUIRE(t.defined(), ShapeError, "gemm: " << what << " is an undefined tensor");
+  MOMP_REQUIRE(rows <= 1 || op.ld >= cols, ShapeError,
+               "gemm: " << what << " " << dims_str(rows, cols) << " has row stride " << op.ld
+                        << " < " << cols << " columns");
+  if (rows == 0 || cols == 0) return;
+  size_t last = (outer - 1) * op.stride_outer + (inner - 1) * op.stride_inner + (rows - 1) * op.ld +
+                cols - 1;
+  MOMP_REQUIRE(last < t.numel(), ShapeError,
+               "gemm: " << what << " " << dims_str(rows, cols) << " x batch " << outer << "x"
+                        << inner << " (row stride " << op.ld << ", batch strides "
+                        << op.stride_outer << ", " << op.stride_inner << ") needs " << last + 1
+                        << " elements, tensor " << shape_str(t.shape()) << " has " << t.numel());
+}
+
+}  // namespace
+
+void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Tensor& c,
+                  const Tensor& bias) {
+  MOMP_REQUIRE(s.batch_outer >= 1 && s.batch_inner >= 1, ShapeError,
+               "gemm: batch " << s.batch_outer << "x" << s.batch_inner << " is empty");
+  if (s.m == 0 || s.n == 0) return;
+  MOMP_REQUIRE(s.m < (1u << 31) && s.n < (1u << 31) && s.k < (1u << 31) &&
+                   s.batch_outer * s.batch_inner < (1u << 31),
+               ShapeError, "gemm: sizes M=" << s.m << " N=" << s.n << " K=" << s.k << " too large");
+  const size_t outer = s.batch_outer, inner = s.batch_inner;
+  if (s.k > 0) {
+    check_fits("A", a, s.trans_a ? s.k : s.m, s.trans_a ? s.m : s.k, s.a, outer, inner);
+    check_fits("B", b, s.trans_b ? s.n : s.k, s.trans_b ? s.k : s.n, s.b, outer, inner);
+  }
+  check_fits("C", c, s.m, s.n, s.c, outer, inner);
+  if (bias.defined()) check_fits("bias", bias, 1, s.n, GemmOperand{s.n, s.bias.stride_outer, s.bias.stride_inner}, outer, inner);
+  MOMP_REQUIRE(a.dtype() == DType::f32 && b.dtype() == DType::f32 && c.dtype() == DType::f32,
+               ShapeError, "gemm: A, B and C must be f32");
+
+  Device& dev = c.device();
+  const size_t batches = outer * inner;
+
+  // op(B) = B^T: transpose into scratch [distinct outer, distinct inner, K, N] first, so the
+  // main kernel always reads B rows as vectors. The scratch returns to the pool when this
+  // function returns; the in-order queue runs the GEMM before any later user of the buffer.
+  Tensor b_used = b;
+  GemmOperand b_op = s.b;
+  Tensor scratch;
+  if (s.trans_b && s.k > 0) {
+    const size_t d_outer = s.b.stride_outer ? outer : 1, d_inner = s.b.stride_inner ? inner : 1;
+    const size_t mat = s.k * s.n;
+    scratch = Tensor::empty(dev, {d_outer * d_inner * mat});
+    b_op = GemmOperand{s.n, s.b.stride_outer ? d_inner * mat : 0, s.b.stride_inner ? mat : 0};
+    Kernel t = dev.kernel("gemm", "transpose");
+    t.launch(Range((s.k + 15) / 16, (s.n + 15) / 16, d_outer * d_inner), Range(4, 4, 1),
+             (unsigned)s.n, (unsigned)s.k, (unsigned)d_inner, b, (uint64_t)s.b.ld,
+             (uint64_t)s.b.stride_outer, (uint64_t)s.b.stride_inner, scratch,
+             (uint64_t)(s.b.stride_outer ? d_inner * mat : 0), (uint64_t)(s.b.stride_inner ? mat : 0));
+    b_used = scratch;
+  }
+
+  const GemmVariant v = choose_variant(s.m, s.n);
+  KernelOptions opts;
+  opts.def("MR", (long)kMR).def("NV", (long)v.nv).def("KU", (long)kKU).def("TA", s.trans_a ? 1 : 0)
+      .def("EDGE", v.edge ? 1 : 0).def("NARROW", v.narrow ? 1 : 0);
+  Kernel k = dev.kernel("gemm", "gemm", opts);
+  const size_t col_blocks = (s.n + 16 * v.nv - 1) / (16 * v.nv);
+  const size_t row_blocks = (s.m + kMR - 1) / kMR;
+  const Tensor& bias_t = bias.defined() ? bias : c;  // any valid buffer when there is no bias
+  k.launch(Range(col_blocks, row_blocks, batches), gemm_local(col_blocks), (unsigned)s.m,
+           (unsigned)s.n, (unsigned)s.k, s.alpha, s.beta, (unsigned)inner, a, (uint64_t)s.a.ld,
+           (uint64_t)s.a.stride_outer, (uint64_t)s.a.stride_inner, b_used, (uint64_t)b_op.ld,
+           (uint64_t)b_op.stride_outer, (uint64_t)b_op.stride_inner, c, (uint64_t)s.c.ld,
+           (uint64_t)s.c.stride_outer, (uint64_t)s.c.stride_inner, (unsigned)(bias.defined() ? 1 : 0),
+           bias_t, (uint64_t)s.bias.stride_outer, (uint64_t)s.bias.stride_inner);
+}
+
+namespace {
+
+// Shapes of a 2-D GEMM: throws ShapeError naming all three when they do not fit.
+GemmSpec spec_2d(const char* op, const Tensor& a, const Tensor& b, const Tensor& c, bool ta,
+                 bool tb) {
+  auto fail = [&](const std::string& why) {
+    std::ostringstream os;
+    os << op << ": A " << shape_str(a.shape()) << (ta ? "^T" : "") << " x B "
+       << shape_str(b.shape()) << (tb ? "^T" : "") << " -> C " << shape_str(c.shape()) << ": "
+       << why;
+    throw ShapeError(os.str());
+  };
+  if (a.rank() != 2 || b.rank() != 2 || c.rank() != 2) fail("A, B and C must be 2-D");
+  GemmSpec s;
+  s.m = ta ? a.dim(1) : a.dim(0);
+  s.k = ta ? a.dim(0) : a.dim(1);
+  const size_t kb = tb ? b.dim(1) : b.dim(0);
+  s.n = tb ? b.dim(0) : b.dim(1);
+  if (kb != s.k) fail("inner sizes differ (" + std::to_string(s.k) + " vs " + std::to_string(kb) + ")");
+  if (c.dim(0) != s.m || c.dim(1) != s.n) fail("C must be " + dims_str(s.m, s.n));
+  s.trans_a = ta;
+  s.trans_b = tb;
+  s.a.ld = a.dim(1);
+  s.b.ld = b.dim(1);
+  s.c.ld = c.dim(1);
+  return s;
+}
+
+}  // namespace
+
+void gemm(const Tensor& a, const Tensor& b, const Tensor& c, bool trans_a, bool trans_b,
+          float alpha, float beta) {
+  GemmSpec s = spec_2d("gemm", a, b, c, trans_a, trans_b);
+  s.alpha = alpha;
+  s.beta = beta;
+  gemm_strided(s, a, b, c);
+}
+
+void gemm_bias(const Tensor& a, const Tensor& b, const Tensor& bias, const Tensor& c, bool trans_a,
+               bool trans_b, float alpha, float beta) {
+  GemmSpec s = spec_2d("gemm_bias", a, b, c, trans_a, trans_b);
+  MOMP_REQUIRE(bias.defined() && bias.rank() == 1 && bias.dim(0) == s.n, ShapeError,
+               "gemm_bias: bias " << (bias.defined() ? shape_str(bias.shape()) : "(undefined)")
+                                  << " must be [" << s.n << "] for C " << shape_str(c.shape()));
+  s.alpha = alpha;
+  s.beta = beta;
+  gemm_strided(s, a, b, c, bias);
+}
+
+void gemm_batched(const Tensor& a, const Tensor& b, const Tensor& c, bool ta, bool tb, float alpha,
+                  float beta, const Tensor& bias) {
+  auto fail = [&](const std::string& why) {
+    std::ostringstream os;
+    os << "gemm_batched: A " << shape_str(a.shape()) << (ta ? "^T" : "") << " x B "
+       << shape_str(b.shape()) << (tb ? "^T" : "") << " -> C " << shape_str(c.shape());
+    if (bias.defined()) os << " + bias " << shape_str(bias.shape());
+    os << ": " << why;
+    throw ShapeError(os.str());
+  };
+  if (a.rank() != 3 || c.rank() != 3) fail("A and C must be 3-D [batch, rows, cols]");
+  if (b.rank() != 3 && b.rank() != 2) fail("B must be 3-D, or 2-D to share it across the batch");
+  const size_t batch = a.dim(0);
+  if (c.dim(0) != batch) fail("batch sizes differ");
+  if (b.rank() == 3 && b.dim(0) != batch) fail("batch sizes differ");
+  const size_t br = b.rank() - 2;  // index of B's row dimension
+  GemmSpec s;
+  s.m = ta ? a.dim(2) : a.dim(1);
+  s.k = ta ? a.dim(1) : a.dim(2);
+  const size_t kb = tb ? b.dim(br + 1) : b.dim(br);
+  s.n = tb ? b.dim(br) : b.dim(br + 1);
+  if (kb != s.k) fail("inner sizes differ (" + std::to_string(s.k) + " vs " + std::to_string(kb) + ")");
+  if (c.dim(1) != s.m || c.dim(2) != s.n) fail("C must be [" + std::to_string(batch) + ", " +
+                                                std::to_string(s.m) + ", " + std::to_string(s.n) + "]");
+  if (bias.defined()) {
+    bool shared = bias.rank() == 1 && bias.dim(0) == s.n;
+    bool per_batch = bias.rank() == 2 && bias.dim(0) == batch && bias.dim(1) == s.n;
+    if (!shared && !per_batch)
+      fail("bias must be [" + std::to_string(s.n) + "] or [" + std::to_string(batch) + ", " +
+           std::to_string(s.n) + "]");
+    s.bias.stride_outer = per_batch ? s.n : 0;
+  }
+  s.trans_a = ta;
+  s.trans_b = tb;
+  s.alpha = alpha;
+  s.beta = beta;
+  s.batch_outer = batch;
+  s.a = GemmOperand{a.dim(2), a.dim(1) * a.dim(2), 0};
+  s.b = GemmOperand{b.dim(br + 1), b.rank() == 3 ? b.dim(1) * b.dim(2) : 0, 0};
+  s.c = GemmOperand{c.dim(2), c.dim(1) * c.dim(2), 0};
+  gemm_strided(s, a, b, c, bias);
+}
+
+void bias_grad(const Tensor& dy, const Tensor& db, float beta) {
+  MOMP_REQUIRE(dy.rank() >= 1 && db.rank() == 1 && db.dim(0) == dy.dim(dy.rank() - 1), ShapeError,
+               "bias_grad: dy " << shape_str(dy.shape()) << " and db " << shape_str(db.shape())
+                                << ": db must be [last dimension of dy]");
+  const size_t cols = db.dim(0);
+  const size_t rows = cols ? dy.numel() / cols : 0;
+  if (cols == 0) return;
+  Device& dev = db.device();
+  Kernel k = dev.kernel("gemm", "column_sums");
+  const size_t col_blocks = (cols + 15) / 16;
+  // Row chunks fixed by the shape alone: at most 64 chunks of at least 64 rows.
+  const size_t chunk = std::max<size_t>(64, (rows + 63) / 64);
+  const size_t parts = rows ? (rows + chunk - 1) / chunk : 0;
+  if (parts <= 1) {
+    if (rows == 0) {  // an empty sum: db = beta * db
+      Tensor zero = Tensor::zeros(dev, {1, cols});
+      k.launch(Range(col_blocks, 1), Range(1, 1), 1u, (unsigned)cols, 1u, zero, (uint64_t)cols,
+               beta, db, (uint64_t)cols);
+      return;
+    }
+    k.launch(Range(col_blocks, 1), Range(1, 1), (unsigned)rows, (unsigned)cols, (unsigned)rows, dy,
+             (uint64_t)cols, beta, db, (uint64_t)cols);
+    return;
+  }
+  Tensor partial = Tensor::empty(dev, {parts, cols});
+  k.launch(Range(col_blocks, parts), Range(1, 8), (unsigned)rows, (unsigned)cols, (unsigned)chunk,
+           dy, (uint64_t)cols, 0.0f, partial, (uint64_t)cols);
+  k.launch(Range(col_blocks, 1), Range(1, 1), (unsigned)parts, (unsigned)cols, (unsigned)parts,
+           partial, (uint64_t)cols, beta, db, (uint64_t)cols);
+}
+
+}  // namespace momp

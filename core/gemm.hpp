@@ -1,0 +1,62 @@
+// Matrix multiplication on the device: C = alpha * op(A) * op(B) + beta * C (+ bias[n]), single
+// or batched, and the bias gradient of a Linear (deterministic column sums). Kernels live in
+// kernels/gemm.cl; the host picks the variant (fast path by divisibility, general fallback).
+// Every function checks shapes (ShapeError naming them), enqueues and returns without waiting.
+//
+// A Linear y = x W + b (x [M, K], W [K, N]) and its backward are:
+//   gemm_bias(x, W, b, y, false, false);     // forward         (NN)
+//   gemm(dy, W, dx, false, true);            // dx = dy W^T     (NT)
+//   gemm(x, dy, dW, true, false);            // dW = x^T dy     (TN), beta = 1 to accumulate
+//   bias_grad(dy, db);                       // db = sum_rows dy
+#pragma once
+#include <cstddef>
+
+#include "core/tensor.hpp"
+
+namespace momp {
+
+/// One GEMM operand's layout in its tensor: the row stride of the stored matrix and the element
+/// strides between the matrices of a two-level batch (outer index, inner index). A stride of 0
+/// shares one matrix across that batch level (one weight matrix for every head, say).
+struct GemmOperand {
+  size_t ld = 0;
+  size_t stride_outer = 0, stride_inner = 0;
+};
+
+/// A (batched) GEMM described by sizes and strides; the matrices start at each tensor's offset.
+/// op(A) is M x K: A is stored M x K (trans_a false) or K x M (true); op(B) is K x N likewise.
+/// Batch z = outer * batch_inner + inner, for outer < batch_outer, inner < batch_inner.
+struct GemmSpec {
+  size_t m = 0, n = 0, k = 0;
+  bool trans_a = false, trans_b = false;
+  float alpha = 1.0f, beta = 0.0f;
+  size_t batch_outer = 1, batch_inner = 1;
+  GemmOperand a, b, c, bias;  ///< bias.ld is unused (bias is one row of N per batch matrix)
+};
+
+/// C[M, N] = alpha * op(A) * op(B) + beta * C for 2-D tensors. beta == 0 never reads C.
+/// Shapes: A [M, K] or [K, M] (trans_a), B [K, N] or [N, K] (trans_b), C [M, N].
+void gemm(const Tensor& a, const Tensor& b, const Tensor& c, bool trans_a, bool trans_b,
+          float alpha = 1.0f, float beta = 0.0f);
+
+/// As gemm, plus bias[N] added to every row of C (not scaled by alpha): one Linear forward.
+void gemm_bias(const Tensor& a, const Tensor& b, const Tensor& bias, const Tensor& c, bool trans_a,
+               bool trans_b, float alpha = 1.0f, float beta = 0.0f);
+
+/// Batched over the leading dimension: A [batch, M, K] (or [batch, K, M]), B [batch, K, N] (or
+/// [batch, N, K]) or 2-D (one B shared by every batch), C [batch, M, N]. `bias` is optional
+/// (an undefined Tensor for none): [N] shared, or [batch, N].
+void gemm_batched(const Tensor& a, const Tensor& b, const Tensor& c, bool trans_a, bool trans_b,
+                  float alpha = 1.0f, float beta = 0.0f, const Tensor& bias = Tensor());
+
+/// The general form: sizes, transposes and strides from `spec`; `bias` optional (undefined for
+/// none). Throws ShapeError when a matrix does not fit inside its tensor.
+void gemm_strided(const GemmSpec& spec, const Tensor& a, const Tensor& b, const Tensor& c,
+                  const Tensor& bias = Tensor());
+
+/// db[N] = beta * db + sum over all rows of dy (dy is [..., N], flattened to rows x N).
+/// Deterministic: fixed row chunks summed in order, then the chunks in order (no atomics); the
+/// bits depend only on the shape.
+void bias_grad(const Tensor& dy, const Tensor& db, float beta = 0.0f);
+
+}  // namespace momp

@@ -1,0 +1,232 @@
+// GEMM: C = alpha * op(A) * op(B) + beta * C (+ bias[n]), batched over a two-level batch index
+// z = outer * inner_count + inner (attention heads, experts), and the helpers it needs: a
+// batched transpose (op(B) = B^T is run as a transpose into scratch, then the same kernel) and
+// deterministic column sums (the bias gradient of a Linear).
+//
+// CPU-shaped for PoCL (DESIGN.md, "PoCL performance notes"): each work-item keeps an MR x 16*NV
+// block of C in registers, with A broadcast from memory and B read as float16 rows; no __local
+// memory, no barriers, inner loops unrolled. PoCL runs a work-group's items in a loop on one
+// thread, so consecutive items (dimension 0 = column blocks) reuse the same rows of A from L1.
+// Tunables (-D, set by core/gemm.cpp):
+//   MR     rows of C per work-item (default 8)
+//   NV     float16 column vectors per work-item (default 2: 32 columns)
+//   KU     unroll factor of the k loop (default 8)
+//   TA     0: A stored [M, K] (row stride lda); 1: A stored [K, M] (op(A) = A^T)
+//   EDGE   0: fast path, requires M % MR == 0 and N % (16*NV) == 0;
+//          1: any M, N >= 1; the last block in each direction is shifted back inside the matrix
+//             (overlapping its neighbour) and stores only its own elements
+//   NARROW 1 when N < 16*NV (with EDGE): B is read with clamped scalar loads
+// op(B) is always B stored [K, N] (row stride ldb); the host transposes B for trans_b.
+// A GPU wants a different shape: float4 vectors, 16x16 work-groups and A/B tiles in __local
+// memory (coalesced loads); none of that helps PoCL, which is why it is not here.
+#include "common.h"
+
+#ifndef MR
+#define MR 8
+#endif
+#ifndef NV
+#define NV 2
+#endif
+#ifndef KU
+#define KU 8
+#endif
+#ifndef TA
+#define TA 0
+#endif
+#ifndef EDGE
+#define EDGE 0
+#endif
+#ifndef NARROW
+#define NARROW 0
+#endif
+
+#define NR (16 * NV)
+
+// Work-item (x, y, z): columns [x*NR, x*NR + NR), rows [y*MR, y*MR + MR), batch matrix z.
+// Strides are in elements; so/si are the outer/inner batch strides of each operand.
+__kernel void gemm(const uint M, const uint N, const uint K, const float alpha, const float beta,
+                   const uint inner_count,
+                   CTENSOR(float, a), const ulong lda, const ulong a_so, const ulong a_si,
+                   CTENSOR(float, b), const ulong ldb, const ulong b_so, const ulong b_si,
+                   TENSOR(float, c), const ulong ldc, const ulong c_so, const ulong c_si,
+                   const uint has_bias, CTENSOR(float, bias), const ulong bias_so,
+                   const ulong bias_si) {
+  const uint n0 = get_global_id(0) * NR;
+  const uint m0 = get_global_id(1) * MR;
+  if (n0 >= N || m0 >= M) return;
+  const uint z = get_global_id(2);
+  const ulong zo = z / inner_count, zi = z % inner_count;
+
+#if EDGE
+  // Shift the last blocks back inside the matrix; the overlapping part belongs to the
+  // neighbour block, which computes the same values in the same order.
+  const uint me = M >= MR ? min(m0, M - MR) : 0;
+  const uint ne = N >= NR ? min(n0, N - NR) : 0;
+#else
+  const uint me = m0, ne = n0;
+#endif
+
+  __global const float* A = AT(a) + zo * a_so + zi * a_si;
+  __global const float* B = AT(b) + zo * b_so + zi * b_si + ne;
+
+  // Row offsets of A (clamped when M < MR, so every load stays inside the matrix).
+  ulong arow[MR];
+#pragma unroll
+  for (int r = 0; r < MR; ++r) {
+#if EDGE
+    const uint row = min(me + r, M - 1);
+#else
+    const uint row = me + r;
+#endif
+#if TA
+    arow[r] = row;
+#else
+    arow[r] = (ulong)row * lda;
+#endif
+  }
+#if NARROW
+  uint bcol[NR];
+#pragma unroll
+  for (int j = 0; j < NR; ++j) bcol[j] = min((uint)j, N - 1);
+#endif
+
+  float16 acc[MR][NV];
+#pragma unroll
+  for (int r = 0; r < MR; ++r)
+#pragma unroll
+    for (int v = 0; v < NV; ++v) acc[r][v] = (float16)(0.0f);
+
+  // One k step: a row of B as NV float16, MR broadcasts of A, MR * NV vector FMAs.
+#if NARROW
+#define LOAD_B(Bk, bv)                                               \
+  {                                                                  \
+    float tmp[NR];                                                   \
+    _Pragma("unroll") for (int j = 0; j < NR; ++j) tmp[j] = Bk[bcol[j]]; \
+    _Pragma("unroll") for (int v = 0; v < NV; ++v) bv[v] = vload16(v, tmp); \
+  }
+#else
+#define LOAD_B(Bk, bv) \
+  _Pragma("unroll") for (int v = 0; v < NV; ++v) bv[v] = vload16(v, Bk);
+#endif
+#if TA
+#define A_AT(r, k) A[(ulong)(k) * lda + arow[r]]
+#else
+#define A_AT(r, k) A[arow[r] + (k)]
+#endif
+#define K_STEP(k)                                                                  \
+  {                                                                                \
+    __global const float* Bk = B + (ulong)(k) * ldb;                               \
+    float16 bv[NV];                                                                \
+    LOAD_B(Bk, bv)                                                                 \
+    _Pragma("unroll") for (int r = 0; r < MR; ++r) {                               \
+      const float av = A_AT(r, k);                                                 \
+      _Pragma("unroll") for (int v = 0; v < NV; ++v) acc[r][v] = fma((float16)(av), bv[v], acc[r][v]); \
+    }                                                                              \
+  }
+  // Unrolled by hand (KU steps per iteration, then the remainder): `#pragma unroll KU` on a
+  // loop with a run-time trip count is not applied by PoCL's LLVM ("loop not unrolled").
+  uint k = 0;
+  for (; k + KU <= K; k += KU) {
+#pragma unroll
+    for (uint u = 0; u < KU; ++u) K_STEP(k + u)
+  }
+  for (; k < K; ++k) K_STEP(k)
+
+  __global float* C = AT(c) + zo * c_so + zi * c_si;
+  __global const float* bias = AT(bias) + zo * bias_so + zi * bias_si;
+#if EDGE
+  const bool full = ne == n0 && n0 + NR <= N;
+#endif
+#pragma unroll
+  for (int r = 0; r < MR; ++r) {
+    const uint row = me + r;
+#if EDGE
+    if (row < m0 || row >= M) continue;
+#endif
+    __global float* Cr = C + (ulong)row * ldc + ne;
+#if EDGE
+    if (!full) {
+      // Scalar stores of this block's own columns only.
+      float vals[NR];
+#pragma unroll
+      for (int v = 0; v < NV; ++v) vstore16(acc[r][v], v, vals);
+      for (uint j = 0; j < NR; ++j) {
+        const uint col = ne + j;
+        if (col < n0 || col >= N) continue;
+        float y = alpha * vals[j];
+        if (beta != 0.0f) y += beta * Cr[j];
+        if (has_bias) y += bias[col];
+        Cr[j] = y;
+      }
+      continue;
+    }
+#endif
+#pragma unroll
+    for (int v = 0; v < NV; ++v) {
+      float16 y = alpha * acc[r][v];
+      if (beta != 0.0f) y += beta * vload16(v, Cr);  // beta == 0 never reads C
+      if (has_bias) y += vload16(v, bias + ne);
+      vstore16(y, v, Cr);
+    }
+  }
+}
+
+// dst[z][k, n] = src[z][n, k]: src is N x K (row stride lds), dst is K x N (row stride N).
+// One work-item per 16 x 16 tile, bounds-checked; z = outer * inner_count + inner.
+__kernel void transpose(const uint N, const uint K, const uint inner_count,
+                        CTENSOR(float, src), const ulong lds, const ulong s_so, const ulong s_si,
+                        TENSOR(float, dst), const ulong d_so, const ulong d_si) {
+  const uint k0 = get_global_id(0) * 16;
+  const uint n0 = get_global_id(1) * 16;
+  if (k0 >= K || n0 >= N) return;
+  const uint z = get_global_id(2);
+  const ulong zo = z / inner_count, zi = z % inner_count;
+  __global const float* S = AT(src) + zo * s_so + zi * s_si;
+  __global float* D = AT(dst) + zo * d_so + zi * d_si;
+  if (k0 + 16 <= K && n0 + 16 <= N) {
+    float16 rows[16];
+#pragma unroll
+    for (int i = 0; i < 16; ++i) rows[i] = vload16(0, S + (ulong)(n0 + i) * lds + k0);
+    float t[16][16];
+#pragma unroll
+    for (int i = 0; i < 16; ++i) vstore16(rows[i], 0, t[i]);
+#pragma unroll
+    for (int j = 0; j < 16; ++j) {
+      float16 col = (float16)(t[0][j], t[1][j], t[2][j], t[3][j], t[4][j], t[5][j], t[6][j],
+                              t[7][j], t[8][j], t[9][j], t[10][j], t[11][j], t[12][j], t[13][j],
+                              t[14][j], t[15][j]);
+      vstore16(col, 0, D + (ulong)(k0 + j) * N + n0);
+    }
+    return;
+  }
+  for (uint j = k0; j < min(k0 + 16, K); ++j)
+    for (uint i = n0; i < min(n0 + 16, N); ++i) D[(ulong)j * N + i] = S[(ulong)i * lds + j];
+}
+
+// Column sums in a fixed order: y[p, col] = beta * y[p, col] + sum of x[r, col] over rows
+// r in [p*chunk, min(rows, (p+1)*chunk)), summed sequentially. Work-item (x, p): 16 columns.
+// Run twice (partials over row chunks, then the sum of the partials) it is the deterministic
+// bias gradient; the result depends only on the shapes, never on the device or thread count.
+__kernel void column_sums(const uint rows, const uint cols, const uint chunk,
+                          CTENSOR(float, x), const ulong ldx, const float beta,
+                          TENSOR(float, y), const ulong ldy) {
+  const uint c0 = get_global_id(0) * 16;
+  const uint p = get_global_id(1);
+  const uint begin = p * chunk;
+  if (c0 >= cols || begin >= rows) return;
+  const uint end = min(rows, begin + chunk);
+  __global const float* X = AT(x) + c0;
+  __global float* Y = AT(y) + (ulong)p * ldy + c0;
+  if (c0 + 16 <= cols) {
+    float16 acc = (float16)(0.0f);
+    for (uint r = begin; r < end; ++r) acc += vload16(0, X + (ulong)r * ldx);
+    if (beta != 0.0f) acc += beta * vload16(0, Y);
+    vstore16(acc, 0, Y);
+    return;
+  }
+  for (uint j = 0; j < cols - c0; ++j) {
+    float acc = 0.0f;
+    for (uint r = begin; r < end; ++r) acc += X[(ulong)r * ldx + j];
+    Y[j] = beta != 0.0f ? acc + beta * Y[j] : acc;
+  }
+}

@@ -1,0 +1,132 @@
+// GEMM, batched GEMM and the bias gradient (core/gemm.hpp): the op-case families at test scope,
+// bad arguments, determinism, and a finite-difference check of the Linear backward.
+#include <cmath>
+#include <cstring>
+
+#include "core/gemm.hpp"
+#include "tests/opcase_test.hpp"
+
+using namespace momp;
+
+MOMP_OPCASE_TEST("gemm")
+MOMP_OPCASE_TEST("gemm_batched")
+MOMP_OPCASE_TEST("bias_grad")
+
+namespace {
+
+Tensor filled(Device& d, const Shape& s, uint64_t seed) {
+  HostRng rng(seed);
+  return Tensor::from_host(d, s, rng.uniform_vector(shape_numel(s)));
+}
+
+// Runs f, requires a ShapeError whose message contains every one of `parts`.
+template <class F>
+void require_shape_error(F f, std::initializer_list<const char*> parts) {
+  try {
+    f();
+  } catch (const ShapeError& e) {
+    std::string msg = e.what();
+    INFO("message: " << msg);
+    for (const char* p : parts) CHECK(msg.find(p) != std::string::npos);
+    return;
+  }
+  FAIL("no ShapeError thrown");
+}
+
+}  // namespace
+
+TEST_CASE("gemm rejects shapes that do not fit, naming them", "[gemm]") {
+  Device& d = test::test_device();
+  Tensor a = filled(d, {3, 4}, 1), b = filled(d, {5, 6}, 2), c = Tensor::empty(d, {3, 6});
+  require_shape_error([&] { gemm(a, b, c, false, false); }, {"[3, 4]", "[5, 6]", "[3, 6]", "inner"});
+  Tensor b4 = filled(d, {4, 6}, 3), c_bad = Tensor::empty(d, {3, 5});
+  require_shape_error([&] { gemm(a, b4, c_bad, false, false); }, {"[3, 5]", "C must be [3, 6]"});
+  require_shape_error([&] { gemm(a, b4, c, true, false); }, {"[3, 4]^T"});
+  Tensor v = filled(d, {4}, 4);
+  require_shape_error([&] { gemm(v, b4, c, false, false); }, {"2-D"});
+  Tensor bias_bad = filled(d, {5}, 5);
+  require_shape_error([&] { gemm_bias(a, b4, bias_bad, c, false, false); }, {"bias [5]", "[6]"});
+
+  Tensor a3 = filled(d, {2, 3, 4}, 6), b3 = filled(d, {3, 4, 6}, 7), c3 = Tensor::empty(d, {2, 3, 6});
+  require_shape_error([&] { gemm_batched(a3, b3, c3, false, false); }, {"[2, 3, 4]", "[3, 4, 6]", "batch"});
+  Tensor bias3 = filled(d, {3, 6}, 8), b2 = filled(d, {4, 6}, 9);
+  require_shape_error([&] { gemm_batched(a3, b2, c3, false, false, 1.0f, 0.0f, bias3); },
+                      {"bias [3, 6]", "[2, 6]"});
+
+  // A strided spec that reaches past its tensor.
+  GemmSpec s;
+  s.m = 3;
+  s.n = 6;
+  s.k = 4;
+  s.batch_outer = 2;
+  s.a = GemmOperand{4, 12, 0};
+  s.b = GemmOperand{6, 0, 0};
+  s.c = GemmOperand{6, 18, 0};
+  require_shape_error([&] { gemm_strided(s, a, b4, c3); }, {"A [3, 4]", "needs 24 elements", "has 12"});
+  s.a.ld = 3;
+  require_shape_error([&] { gemm_strided(s, a3, b4, c3); }, {"row stride 3 < 4"});
+
+  Tensor dy = filled(d, {5, 7}, 10), db_bad = Tensor::empty(d, {6});
+  require_shape_error([&] { bias_grad(dy, db_bad); }, {"[5, 7]", "[6]"});
+}
+
+TEST_CASE("gemm and bias_grad give the same bits on every run", "[gemm]") {
+  Device& d = test::test_device();
+  Tensor a = filled(d, {65, 151}, 11), b = filled(d, {151, 33}, 12), bias = filled(d, {33}, 13);
+  Tensor c1 = Tensor::empty(d, {65, 33}), c2 = Tensor::empty(d, {65, 33});
+  gemm_bias(a, b, bias, c1, false, false);
+  gemm_bias(a, b, bias, c2, false, false);
+  std::vector<float> x1 = c1.to_host(), x2 = c2.to_host();
+  CHECK(std::memcmp(x1.data(), x2.data(), x1.size() * 4) == 0);
+
+  Tensor dy = filled(d, {5000, 33}, 14), g1 = Tensor::empty(d, {33}), g2 = Tensor::empty(d, {33});
+  bias_grad(dy, g1);
+  bias_grad(dy, g2);
+  std::vector<float> y1 = g1.to_host(), y2 = g2.to_host();
+  CHECK(std::memcmp(y1.data(), y2.data(), y1.size() * 4) == 0);
+}
+
+// A Linear y = x W + b (x [M, K], W [K, N]) with loss L = sum(G * y): its backward is
+// dx = G W^T (NT), dW = x^T G (TN), db = column sums of G. Each is compared with central
+// differences of L computed in double on the host.
+TEST_CASE("Linear backward through gemm and bias_grad matches finite differences", "[gemm]") {
+  Device& d = test::test_device();
+  const size_t M = 9, K = 7, N = 6;
+  HostRng rng(2024);
+  std::vector<float> x = rng.uniform_vector(M * K), w = rng.uniform_vector(K * N),
+                     b = rng.uniform_vector(N), g = rng.uniform_vector(M * N);
+  Tensor tx = Tensor::from_host(d, {M, K}, x), tw = Tensor::from_host(d, {K, N}, w),
+         tg = Tensor::from_host(d, {M, N}, g);
+  Tensor dx = Tensor::empty(d, {M, K}), dw = Tensor::empty(d, {K, N}), db = Tensor::empty(d, {N});
+  gemm(tg, tw, dx, false, true);
+  gemm(tx, tg, dw, true, false);
+  bias_grad(tg, db);
+
+  auto to_double = [](const std::vector<float>& v) { return std::vector<double>(v.begin(), v.end()); };
+  // L(x, W, b) in double; one of the three is replaced by the perturbed vector p.
+  auto loss = [&](const std::vector<double>* px, const std::vector<double>* pw,
+                  const std::vector<double>* pb) {
+    double l = 0;
+    for (size_t i = 0; i < M; ++i)
+      for (size_t j = 0; j < N; ++j) {
+        double y = pb ? (*pb)[j] : b[j];
+        for (size_t k = 0; k < K; ++k)
+          y += (px ? (*px)[i * K + k] : x[i * K + k]) * (pw ? (*pw)[k * N + j] : w[k * N + j]);
+        l += g[i * N + j] * y;
+      }
+    return l;
+  };
+  // L is linear in each argument, so the 4-point stencil is exact up to double rounding;
+  // the analytic gradients carry float32 rounding of K- or M-term sums of values in [-1, 1].
+  const double eps = 1e-3, rtol = 1e-5, atol = 1e-5;
+  CloseReport rx = check_gradient(dx.to_host(), [&](const std::vector<double>& p) { return loss(&p, nullptr, nullptr); },
+                                  to_double(x), eps, 40, rtol, atol, "dx");
+  CloseReport rw = check_gradient(dw.to_host(), [&](const std::vector<double>& p) { return loss(nullptr, &p, nullptr); },
+                                  to_double(w), eps, 40, rtol, atol, "dW");
+  CloseReport rb = check_gradient(db.to_host(), [&](const std::vector<double>& p) { return loss(nullptr, nullptr, &p); },
+                                  to_double(b), eps, 40, rtol, atol, "db");
+  INFO(rx.message << "\n" << rw.message << "\n" << rb.message);
+  CHECK(rx.ok);
+  CHECK(rw.ok);
+  CHECK(rb.ok);
+}
