@@ -1,0 +1,24 @@
+#include "core/ag_layer_norm.hpp"
+
+namespace momp {
+
+Var layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float eps) {
+  Device& d = tape.device();
+  const size_t cols = x.shape().empty() ? 0 : x.shape().back();
+  const size_t rows = cols ? x.value().numel() / cols : 0;
+  Tensor y = Tensor::empty(d, x.shape());
+  Tensor mean = Tensor::empty(d, {rows}), rstd = Tensor::empty(d, {rows});
+  layer_norm(x.value(), gain.value(), bias.value(), eps, y, mean, rstd);
+  Var out = make_output(tape, y, {&x, &gain, &bias});
+  if (out.requires_grad())
+    tape.record([x, gain, bias, out, mean, rstd] {
+      LayerNormGrads g;
+      if (x.requires_grad()) g.dx = x.grad_target(g.beta_x);
+      if (gain.requires_grad()) g.dgain = gain.grad_target(g.beta_gain);
+      if (bias.requires_grad()) g.dbias = bias.grad_target(g.beta_bias);
+      layer_norm_backward(x.value(), gain.value(), mean, rstd, out.grad(), g);
+    });
+  return out;
+}
+
+}  // namespace momp
