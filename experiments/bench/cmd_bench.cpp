@@ -1,0 +1,284 @@
+// `momp bench kernels`: every registered op-case family at bench scope (STYLE habit 13).
+// Per case: the first call (includes kernel compiles) timed alone, a result check, warm-up, then
+// runs to a minimum time and count; wall time (run() + finish) and device time (profiling
+// markers); GFLOPS / GB/s as % of peaks measured in the same run (kernels/peak.cl); and, where
+// the case has one, the peer (OpenBLAS for GEMM) on the same data with the throughput ratio.
+// `train` and `decode` come with the models (issue 6).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <numeric>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "core/device.hpp"
+#include "core/opcase.hpp"
+#include "experiments/bench/openblas_peer.hpp"
+#include "experiments/bench/peak.hpp"
+#include "experiments/cli/command.hpp"
+
+namespace momp {
+namespace {
+
+using clock_type = std::chrono::steady_clock;
+
+struct BenchOptions {
+  std::string mode;
+  std::vector<std::string> filters;
+  double min_time = 0.5;
+  int min_runs = 5;
+  int warmup = 2;
+  bool quick = false;
+  std::string json_path;
+};
+
+struct Stats {
+  size_t runs = 0;
+  double min = 0, median = 0, mean = 0, stddev = 0;
+};
+
+Stats stats_of(std::vector<double> v) {
+  Stats s;
+  s.runs = v.size();
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  s.min = v.front();
+  s.median = v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+  s.mean = std::accumulate(v.begin(), v.end(), 0.0) / v.size();
+  double ss = 0;
+  for (double x : v) ss += (x - s.mean) * (x - s.mean);
+  s.stddev = v.size() > 1 ? std::sqrt(ss / (v.size() - 1)) : 0.0;
+  return s;
+}
+
+double ms_since(clock_type::time_point t0) {
+  return std::chrono::duration<double, std::milli>(clock_type::now() - t0).count();
+}
+
+/// `git describe` of the source tree at run time (the tree is shared, so "-dirty" is likely).
+std::string source_commit() {
+  std::string cmd = std::string("git -C '") + MOMP_SOURCE_DIR +
+                    "' describe --always --dirty --abbrev=12 2>/dev/null";
+  std::string out;
+  if (FILE* p = popen(cmd.c_str(), "r")) {
+    char buf[128];
+    while (fgets(buf, sizeof buf, p)) out += buf;
+    pclose(p);
+  }
+  while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
+  return out.empty() ? "unknown" : out;
+}
+
+/// PoCL's worker-thread count: POCL_MAX_PTHREAD_COUNT when set, else one per compute unit.
+int pocl_threads(std::string* how) {
+  if (const char* v = std::getenv("POCL_MAX_PTHREAD_COUNT"); v && std::atoi(v) > 0) {
+    *how = std::string("POCL_MAX_PTHREAD_COUNT=") + v;
+    return std::atoi(v);
+  }
+  *how = "POCL_MAX_PTHREAD_COUNT unset (PoCL uses one thread per core)";
+  return (int)std::max(1u, std::thread::hardware_concurrency());
+}
+
+bool selected(const std::string& name, const std::vector<std::string>& filters) {
+  if (filters.empty()) return true;
+  for (const auto& f : filters)
+    if (name.find(f) != std::string::npos) return true;
+  return false;
+}
+
+// Runs `once` until both the minimum time and the minimum count are reached; returns ms per run.
+template <class F>
+std::vector<double> timed_runs(F once, double min_time_s, int min_runs) {
+  std::vector<double> ms;
+  const auto start = clock_type::now();
+  while ((int)ms.size() < min_runs || ms_since(start) < 1000.0 * min_time_s) {
+    ms.push_back(once());
+    if (ms.size() >= 100000) break;
+  }
+  return ms;
+}
+
+struct PeerTotals {
+  double ours_ms = 0, peer_ms = 0;
+  size_t cases = 0;
+  std::vector<std::pair<double, std::string>> ratios;
+};
+
+int run_kernels(const BenchOptions& o) {
+  // OpenBLAS before anything else: it reads OPENBLAS_CORETYPE / OPENBLAS_L2_SIZE when it is
+  // loaded. It gets as many threads as PoCL.
+  std::string threads_how;
+  const int threads = pocl_threads(&threads_how);
+  const openblas::Status& blas = openblas::load(threads);
+  std::shared_ptr<Device> device = cli_device();
+  const std::string commit = source_commit();
+  const double min_time = o.quick ? 0.1 : o.min_time;
+  const int min_runs = o.quick ? 3 : o.min_runs;
+  const int warmup = o.quick ? 1 : o.warmup;
+
+  std::printf("device: %s\n", device->info().summary().c_str());
+  std::printf("threads: %s | commit %s\n", threads_how.c_str(), commit.c_str());
+  std::printf("peer: %s\n", blas.loaded ? blas.detail.c_str()
+                                        : ("OpenBLAS NOT LOADED: " + blas.detail +
+                                           " -- no ratios will be printed").c_str());
+  const DevicePeaks peaks = measure_peaks(*device);
+  std::printf("peak (measured now): %.0f GFLOPS (FMA loop), %.1f GB/s (copy)\n", peaks.gflops,
+              peaks.gbs);
+  std::printf("timing: first call alone, %d warm-up, then >= %d runs and >= %.2f s; each run = "
+              "run() + finish; GFLOPS and GB/s from the median wall time\n\n",
+              warmup, min_runs, min_time);
+  std::fflush(stdout);
+
+  std::ofstream json;
+  if (!o.json_path.empty()) {
+    json.open(o.json_path);
+    if (!json) throw ConfigError("--json: cannot write " + o.json_path);
+  }
+
+  std::map<std::string, PeerTotals> totals;
+  size_t ran = 0, failed = 0;
+  for (const auto& [family_name, family] : Registry<OpCaseFamily>::instance().entries()) {
+    auto cases = family.make(CaseScope::bench);
+    for (auto& c : cases) {
+      const std::string name = family_name + "(" + c->params() + ")";
+      if (!selected(name, o.filters)) continue;
+      ++ran;
+      c->setup(*device);
+      device->finish();
+      auto t0 = clock_type::now();
+      c->run();
+      device->finish();
+      const double first_ms = ms_since(t0);
+      CloseReport report = c->check();
+      if (!report.ok) ++failed;
+      for (int i = 0; i < warmup; ++i) c->run();
+      device->finish();
+      std::vector<double> dev_ms;
+      std::vector<double> wall = timed_runs(
+          [&] {
+            auto w0 = clock_type::now();
+            cl_event m0 = device->marker();
+            c->run();
+            cl_event m1 = device->marker();
+            device->finish();
+            double w = ms_since(w0);
+            dev_ms.push_back(device->elapsed_ms(m0, m1));
+            return w;
+          },
+          min_time, min_runs);
+      const Stats s = stats_of(wall), sd = stats_of(dev_ms);
+      const double gflops = c->flops() > 0 ? c->flops() / (s.median * 1e6) : 0.0;
+      const double gbs = c->bytes() / (s.median * 1e6);
+      const double pct = c->flops() > 0 ? 100.0 * gflops / peaks.gflops : 100.0 * gbs / peaks.gbs;
+
+      std::string peer = c->peer_name(), peer_note;
+      Stats ps;
+      double ratio = 0;
+      if (!peer.empty()) {
+        if (!blas.loaded) {
+          peer_note = "  vs " + peer + ": unavailable";
+        } else {
+          c->run_peer();  // first call: thread start-up, page faults
+          for (int i = 0; i < warmup; ++i) c->run_peer();
+          ps = stats_of(timed_runs(
+              [&] {
+                auto p0 = clock_type::now();
+                c->run_peer();
+                return ms_since(p0);
+              },
+              min_time, min_runs));
+          ratio = ps.median / s.median;  // our throughput / the peer's
+          char buf[64];
+          std::snprintf(buf, sizeof buf, "  vs %s %.2f", peer.c_str(), ratio);
+          peer_note = buf;
+          PeerTotals& t = totals[family_name];
+          t.ours_ms += s.median;
+          t.peer_ms += ps.median;
+          ++t.cases;
+          t.ratios.emplace_back(ratio, name);
+          // OpenBLAS workers spin for a while after a call; let them go idle before PoCL runs.
+          std::this_thread::sleep_for(std::chrono::milliseconds(200));
+        }
+      }
+
+      std::printf("%s  runs=%zu  first=%.0f ms  median=%.3f ms  min=%.3f  dev=%.3f  ", name.c_str(),
+                  s.runs, first_ms, s.median, s.min, sd.median);
+      if (c->flops() > 0) std::printf("GFLOPS=%.0f (%.0f%% of peak)", gflops, pct);
+      else std::printf("GB/s=%.1f (%.0f%% of peak)", gbs, pct);
+      std::printf("%s%s\n", peer_note.c_str(),
+                  report.ok ? "" : ("  CHECK FAILED: " + report.message).c_str());
+      std::fflush(stdout);
+
+      if (json) {
+        nlohmann::json j = {{"bench", family_name}, {"params", c->params()},
+                            {"device", device->info().name}, {"driver", device->info().driver},
+                            {"commit", commit}, {"threads", threads}, {"warmup", warmup},
+                            {"runs", s.runs}, {"first_call_ms", first_ms}, {"min_ms", s.min},
+                            {"median_ms", s.median}, {"mean_ms", s.mean},
+                            {"stddev_ms", s.stddev}, {"device_median_ms", sd.median},
+                            {"device_min_ms", sd.min}, {"gflops", gflops}, {"gbs", gbs},
+                            {"pct_peak", pct}, {"peak_gflops", peaks.gflops},
+                            {"peak_gbs", peaks.gbs}, {"check", report.ok ? "ok" : "failed"}};
+        j["peer"] = peer.empty() ? nlohmann::json() : nlohmann::json(peer);
+        j["peer_ms"] = ps.runs ? nlohmann::json(ps.median) : nlohmann::json();
+        j["ratio"] = ps.runs ? nlohmann::json(ratio) : nlohmann::json();
+        json << j.dump() << "\n";
+      }
+    }
+  }
+  if (ran == 0) {
+    std::printf("no case matches the filter; families: %s\n",
+                Registry<OpCaseFamily>::instance().joined_names().c_str());
+    return 2;
+  }
+  for (auto& [family_name, t] : totals) {
+    std::sort(t.ratios.begin(), t.ratios.end());
+    std::printf("\n%s: time-weighted ratio vs peer over %zu shapes = %.3f (sum of peer medians "
+                "%.1f ms / sum of ours %.1f ms)\n",
+                family_name.c_str(), t.cases, t.peer_ms / t.ours_ms, t.peer_ms, t.ours_ms);
+    std::printf("  weakest:");
+    for (size_t i = 0; i < std::min<size_t>(3, t.ratios.size()); ++i)
+      std::printf("  %s %.2f", t.ratios[i].second.c_str(), t.ratios[i].first);
+    std::printf("\n");
+  }
+  if (failed) std::printf("\n%zu case(s) FAILED their check\n", failed);
+  return failed ? 1 : 0;
+}
+
+std::function<int()> setup_bench(CLI::App& sub) {
+  auto o = std::make_shared<BenchOptions>();
+  sub.add_option("what", o->mode, "kernels | train | decode")
+      ->required()
+      ->check(CLI::IsMember({"kernels", "train", "decode"}));
+  sub.add_option("--filter", o->filters,
+                 "run only cases whose 'family(params)' contains this text (repeatable)");
+  sub.add_option("--min-time", o->min_time, "minimum seconds of timed runs per case")
+      ->capture_default_str();
+  sub.add_option("--min-runs", o->min_runs, "minimum timed runs per case")->capture_default_str();
+  sub.add_option("--warmup", o->warmup, "untimed runs after the first call")->capture_default_str();
+  sub.add_flag("--quick", o->quick, "short runs: 1 warm-up, >= 3 runs, >= 0.1 s");
+  sub.add_option("--json", o->json_path, "also write one JSON object per case to this file");
+  return [o] {
+    if (o->mode != "kernels") {
+      std::fprintf(stderr,
+                   "momp bench %s: not implemented yet: the training/decode benchmarks come with "
+                   "the models (issue 6)\n",
+                   o->mode.c_str());
+      return 2;
+    }
+    return run_kernels(*o);
+  };
+}
+
+MOMP_REGISTER(Command, "bench",
+              Command{70, "Benchmarks: kernels (op cases vs peaks and peers); train/decode later",
+                      setup_bench});
+
+}  // namespace
+}  // namespace momp
