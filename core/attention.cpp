@@ -1,0 +1,144 @@
+#include "core/attention.hpp"
+
+#include <cmath>
+
+#include "core/basic_ops.hpp"
+
+namespace momp {
+
+namespace {
+
+constexpr size_t kLocal = 8;      // fixed 1-D group: PoCL compiles once per local size
+constexpr size_t kKeyBlock = 8;   // KB: keys per online-softmax block (a multiple of 4)
+constexpr size_t kMaxHeadDim = 256;  // the dk/dv work-item holds 16 * dh floats privately
+
+struct Dims {
+  size_t B = 0, Tq = 0, Tk = 0, H = 0, dh = 0;
+};
+
+void check_lengths(const char* op, const char* what, const Tensor& t, size_t B) {
+  if (!t.defined()) return;
+  MOMP_REQUIRE(t.dtype() == DType::i32, ShapeError,
+               op << ": " << what << " must be int32, it is " << dtype_name(t.dtype()));
+  check_shape(op, what, t, {B});
+}
+
+Dims check_inputs(const char* op, const Tensor& q, const Tensor& k, const Tensor& v,
+                  const AttentionOptions& opt, const AttentionDropout& drop) {
+  MOMP_REQUIRE(q.rank() == 3, ShapeError,
+               op << ": q has shape " << shape_str(q.shape()) << ", expected [B, Tq, H*dh]");
+  MOMP_REQUIRE(k.rank() == 3, ShapeError,
+               op << ": k has shape " << shape_str(k.shape()) << ", expected [B, Tk, H*dh]");
+  Dims d;
+  d.B = q.dim(0);
+  d.Tq = q.dim(1);
+  d.Tk = k.dim(1);
+  d.H = opt.heads;
+  const size_t C = q.dim(2);
+  MOMP_REQUIRE(d.H >= 1 && C % d.H == 0 && C / d.H >= 1, ShapeError,
+               op << ": q's last dimension " << C << " is not a multiple of heads = " << d.H);
+  d.dh = C / d.H;
+  MOMP_REQUIRE(d.dh <= kMaxHeadDim, ShapeError,
+               op << ": head size " << d.dh << " exceeds " << kMaxHeadDim);
+  check_shape(op, "k", k, {d.B, d.Tk, C});
+  check_shape(op, "v", v, {d.B, d.Tk, C});
+  check_lengths(op, "key_lengths", opt.key_lengths, d.B);
+  check_lengths(op, "query_lengths", opt.query_lengths, d.B);
+  MOMP_CHECK(drop.p >= 0.0f && drop.p < 1.0f, op << ": dropout p = " << drop.p << " not in [0, 1)");
+  // The Philox element index r * Tk4 + j is 32 bits (kernels/philox.h).
+  MOMP_CHECK(drop.p == 0.0f || (double)d.B * d.H * d.Tq * (d.Tk + 3) < 4294967296.0,
+             op << ": too many attention weights for the 32-bit dropout counter");
+  return d;
+}
+
+size_t vector_width(size_t dh) {
+  for (size_t w : {16, 8, 4, 2}) if (dh % w == 0) return w;
+  return 1;
+}
+
+Kernel attention_kernel(Device& device, const char* name, const Dims& d, bool dropout) {
+  KernelOptions o;
+  o.def("DH", (long)d.dh).def("VW", (long)vector_width(d.dh)).def("KB", (long)kKeyBlock);
+  o.def("DROPOUT", dropout ? 1L : 0L);
+  return device.kernel("attention", name, o);
+}
+
+// g = beta * g; beta 0 writes zeros without reading g (which may be uninitialised).
+void scale_in_place(const Tensor& g, float beta) {
+  if (!g.defined() || g.numel() == 0 || beta == 1.0f) return;
+  if (beta == 0.0f) g.fill_zero();
+  else scale(g, beta, g);
+}
+
+// Length tensors, or a stand-in buffer (never read: the use_* flag is 0).
+const Tensor& or_dummy(const Tensor& t, const Tensor& dummy) { return t.defined() ? t : dummy; }
+
+}  // namespace
+
+float attention_scale(const AttentionOptions& opt, size_t head_dim) {
+  return opt.scale != 0.0f ? opt.scale : 1.0f / std::sqrt((float)head_dim);
+}
+
+void attention_forward(const Tensor& q, const Tensor& k, const Tensor& v,
+                       const AttentionOptions& opt, const AttentionDropout& drop,
+                       const Tensor& out, const Tensor& lse) {
+  const Dims d = check_inputs("attention_forward", q, k, v, opt, drop);
+  check_shape("attention_forward", "out", out, q.shape());
+  if (lse.defined()) check_shape("attention_forward", "lse", lse, {d.B, d.H, d.Tq});
+  const size_t rows = d.B * d.H * d.Tq;
+  if (rows == 0) return;
+  const bool dropout = drop.p > 0.0f;
+  Kernel kern = attention_kernel(q.device(), "attention_forward", d, dropout);
+  kern.launch(rows, kLocal, (unsigned)d.B, (unsigned)d.H, (unsigned)d.Tq, (unsigned)d.Tk,
+              (unsigned)opt.query_offset, opt.causal ? 1 : 0, attention_scale(opt, d.dh),
+              opt.key_lengths.defined() ? 1 : 0, or_dummy(opt.key_lengths, q),
+              opt.query_lengths.defined() ? 1 : 0, or_dummy(opt.query_lengths, q), drop.p,
+              dropout ? 1.0f / (1.0f - drop.p) : 1.0f, drop.seed, drop.step, drop.op, q, k, v,
+              out, lse.defined() ? 1 : 0, or_dummy(lse, out));
+}
+
+void attention_backward(const Tensor& q, const Tensor& k, const Tensor& v, const Tensor& out,
+                        const Tensor& lse, const Tensor& dout, const AttentionOptions& opt,
+                        const AttentionDropout& drop, const Tensor& dq, float beta_q,
+                        const Tensor& dk, float beta_k, const Tensor& dv, float beta_v) {
+  const char* op = "attention_backward";
+  const Dims d = check_inputs(op, q, k, v, opt, drop);
+  check_shape(op, "out", out, q.shape());
+  check_shape(op, "dout", dout, q.shape());
+  check_shape(op, "lse", lse, {d.B, d.H, d.Tq});
+  if (dq.defined()) check_shape(op, "dq", dq, q.shape());
+  if (dk.defined()) check_shape(op, "dk", dk, k.shape());
+  if (dv.defined()) check_shape(op, "dv", dv, v.shape());
+  const size_t rows = d.B * d.H * d.Tq;
+  const bool want_kv = dk.defined() || dv.defined();
+  if (rows == 0 || (!dq.defined() && !want_kv)) {
+    // No query rows: a wanted dk or dv is beta * itself (dq is empty).
+    scale_in_place(dk, beta_k);
+    scale_in_place(dv, beta_v);
+    return;
+  }
+  Device& device = q.device();
+  const bool dropout = drop.p > 0.0f;
+  const float keep = dropout ? 1.0f / (1.0f - drop.p) : 1.0f;
+  const float sc = attention_scale(opt, d.dh);
+  const int use_klen = opt.key_lengths.defined() ? 1 : 0;
+  const int use_qlen = opt.query_lengths.defined() ? 1 : 0;
+  const Tensor& klen = or_dummy(opt.key_lengths, q);
+  const Tensor& qlen = or_dummy(opt.query_lengths, q);
+  Tensor delta = Tensor::empty(device, {d.B, d.H, d.Tq});
+  attention_kernel(device, "attention_backward_dq", d, dropout)
+      .launch(rows, kLocal, (unsigned)d.B, (unsigned)d.H, (unsigned)d.Tq, (unsigned)d.Tk,
+              (unsigned)opt.query_offset, opt.causal ? 1 : 0, sc, use_klen, klen, use_qlen, qlen,
+              drop.p, keep, drop.seed, drop.step, drop.op, q, k, v, out, dout, lse, delta,
+              dq.defined() ? 1 : 0, beta_q, or_dummy(dq, delta));
+  if (!want_kv || d.Tk == 0) return;
+  const size_t items = d.B * d.H * ((d.Tk + 3) / 4);
+  attention_kernel(device, "attention_backward_dkdv", d, dropout)
+      .launch(items, kLocal, (unsigned)d.B, (unsigned)d.H, (unsigned)d.Tq, (unsigned)d.Tk,
+              (unsigned)opt.query_offset, opt.causal ? 1 : 0, sc, use_klen, klen, use_qlen, qlen,
+              drop.p, keep, drop.seed, drop.step, drop.op, q, k, v, dout, lse, delta,
+              dk.defined() ? 1 : 0, beta_k, or_dummy(dk, delta), dv.defined() ? 1 : 0, beta_v,
+              or_dummy(dv, delta));
+}
+
+}  // namespace momp
