@@ -1,0 +1,20 @@
+// PHOENIX gloss clean-up (SPEC 1.6): turns the raw PHOENIX annotation (`__ON__`, `loc-NORD`,
+// `REGEN-PLUSPLUS`, spelled letters, ...) into the cleaned form PT and SLT train on.
+// Applied wherever glosses are read (the PT loader, vocabulary building), so cleaned input
+// passes through unchanged.
+#pragma once
+#include <string>
+
+namespace momp {
+
+/// Cleans one gloss line by the five rules of SPEC 1.6, in order:
+/// 1. drop `__LEFTHAND__`, `__EPENTHESIS__`, `__EMOTION__` substrings, then whole `__...__` tokens;
+/// 2. strip `loc-`/`cl-` at the token start or after a hyphen, a trailing `-PLUSPLUS`, and the
+///    `RAUM` ending of an upper-case token (`NORDRAUM` -> `NORD`; `RAUM` alone is kept);
+/// 3. `WIE AUSSEHEN` -> `WIE-AUSSEHEN`;
+/// 4. join spelled letters with `+` (`G U NN E R` -> `G+U+NN+E+R`, `SCH U` -> `SCH+U`);
+/// 5. collapse consecutive identical tokens.
+/// Tokens are split on any whitespace and joined with single spaces.
+std::string clean_phoenix_gloss(const std::string& line);
+
+}  // namespace momp
