@@ -1,0 +1,65 @@
+// `data:` section reader.
+#include "experiments/data/data_config.hpp"
+
+#include <filesystem>
+#include <utility>
+
+namespace momp {
+
+DataConfig DataConfig::from_node(const ConfigNode& node) {
+  node.check_keys({"src", "trg", "files", "gloss", "train", "dev", "test", "skip_frames",
+                   "max_sent_length", "src_vocab", "gloss_vocab"});
+  DataConfig c;
+  c.src = node.get<std::string>("src", c.src);
+  if (c.src != "text" && c.src != "gloss")
+    node.fail("src", "expected text or gloss, got '" + c.src + "'");
+  c.trg = node.get<std::string>("trg", c.trg);
+  c.files = node.get<std::string>("files", c.files);
+  c.gloss = node.get<std::string>("gloss", c.gloss);
+  using Ext = std::pair<const char*, const std::string*>;
+  for (const Ext& ext : {Ext{"trg", &c.trg}, Ext{"files", &c.files}, Ext{"gloss", &c.gloss}}) {
+    const std::string& v = *ext.second;
+    if (v.empty() || v.find_first_of("./ ") != std::string::npos)
+      node.fail(ext.first, "expected a file extension without '.', '/' or spaces, got '" + v + "'");
+  }
+  c.train = node.require<std::string>("train");
+  c.dev = node.require<std::string>("dev");
+  c.test = node.require<std::string>("test");
+  for (const char* key : {"train", "dev", "test"})
+    if (c.prefix(key).empty()) node.fail(key, "expected a path prefix, got an empty string");
+  c.skip_frames = node.get<int>("skip_frames", c.skip_frames);
+  if (c.skip_frames < 1) node.fail("skip_frames", "expected an integer >= 1");
+  c.max_sent_length = node.get<int>("max_sent_length", c.max_sent_length);
+  if (c.max_sent_length < 1) node.fail("max_sent_length", "expected an integer >= 1");
+  c.src_vocab = node.get<std::string>("src_vocab", "");
+  c.gloss_vocab = node.get<std::string>("gloss_vocab", "");
+  return c;
+}
+
+void DataConfig::make_absolute(const std::string& base) {
+  namespace fs = std::filesystem;
+  fs::path b = base.empty() ? fs::current_path() : fs::path(base);
+  for (std::string* p : {&train, &dev, &test, &src_vocab, &gloss_vocab})
+    if (!p->empty() && fs::path(*p).is_relative()) *p = (b / *p).lexically_normal().string();
+}
+
+const std::string& DataConfig::prefix(const std::string& split) const {
+  if (split == "train") return train;
+  if (split == "dev") return dev;
+  if (split == "test") return test;
+  throw ConfigError("data: unknown split '" + split + "'; valid choices: train, dev, test");
+}
+
+LoadOptions DataConfig::load_options(const std::string& split) const {
+  LoadOptions o;
+  o.src = src;
+  o.trg = trg;
+  o.files = files;
+  o.gloss = gloss;
+  o.skip_frames = skip_frames;
+  o.max_sent_length = max_sent_length;
+  o.length_filter = split == "train";
+  return o;
+}
+
+}  // namespace momp
