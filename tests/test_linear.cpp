@@ -1,0 +1,112 @@
+// The Linear op (core/ag_linear.hpp): finite-difference checks of dx, dw and db through a
+// random projection of y, a weight used twice (its gradient accumulates), no bias, and shapes.
+#include <catch2/catch.hpp>
+
+#include "core/ag_linear.hpp"
+#include "core/ag_ops.hpp"
+#include "core/opcase.hpp"
+#include "tests/test_device.hpp"
+
+using namespace momp;
+using momp::test::test_device;
+
+namespace {
+
+std::vector<double> to_double(const std::vector<float>& v) { return {v.begin(), v.end()}; }
+
+// y[r, o] = sum_i x[r, i] w[o, i] + b[o] in double.
+std::vector<double> host_linear(const std::vector<double>& x, const std::vector<double>& w,
+                                const std::vector<double>* b, size_t rows, size_t in, size_t out) {
+  std::vector<double> y(rows * out, 0.0);
+  for (size_t r = 0; r < rows; ++r)
+    for (size_t o = 0; o < out; ++o) {
+      double s = b ? (*b)[o] : 0.0;
+      for (size_t i = 0; i < in; ++i) s += x[r * in + i] * w[o * in + i];
+      y[r * out + o] = s;
+    }
+  return y;
+}
+
+}  // namespace
+
+TEST_CASE("linear: dx, dw and db match finite differences", "[linear][grad]") {
+  Device& d = test_device();
+  // Sizes off the GEMM's register blocks (8 rows, 32 columns): 3*7 = 21 rows, in 37, out 33.
+  const size_t B = 3, T = 7, In = 37, Out = 33, rows = B * T;
+  HostRng rng(17);
+  auto x = rng.uniform_vector(rows * In), w = rng.uniform_vector(Out * In), b = rng.uniform_vector(Out);
+  auto r = rng.uniform_vector(rows * Out);  // L = sum(y * r): every dy element differs
+  for (bool with_bias : {true, false}) {
+    Tape tape(d);
+    Var vx = Var::with_grad(Tensor::from_host(d, {B, T, In}, x));
+    Var vw = Var::with_grad(Tensor::from_host(d, {Out, In}, w));
+    Var vb = Var::with_grad(Tensor::from_host(d, {Out}, b));
+    Var vr = Var::constant(Tensor::from_host(d, {B, T, Out}, r));
+    Var y = linear(tape, vx, vw, with_bias ? &vb : nullptr);
+    REQUIRE(y.shape() == Shape{B, T, Out});
+    tape.backward(sum_all(tape, mul(tape, y, vr)));
+
+    auto X = to_double(x), W = to_double(w), Bv = to_double(b), R = to_double(r);
+    auto loss = [&](const std::vector<double>& xx, const std::vector<double>& ww,
+                    const std::vector<double>& bb) {
+      auto yy = host_linear(xx, ww, with_bias ? &bb : nullptr, rows, In, Out);
+      double s = 0;
+      for (size_t i = 0; i < yy.size(); ++i) s += yy[i] * R[i];
+      return s;
+    };
+    // The loss is bilinear, so central differences are exact up to double rounding; the
+    // kernels sum In (or rows) float products: 1e-4 relative covers that float noise.
+    std::vector<CloseReport> reports = {
+        check_gradient(vx.grad().to_host(), [&](const std::vector<double>& z) { return loss(z, W, Bv); },
+                       X, 1e-3, 150, 1e-4, 1e-5, "dL/dx"),
+        check_gradient(vw.grad().to_host(), [&](const std::vector<double>& z) { return loss(X, z, Bv); },
+                       W, 1e-3, 150, 1e-4, 1e-5, "dL/dw")};
+    if (with_bias)
+      reports.push_back(check_gradient(vb.grad().to_host(),
+                                       [&](const std::vector<double>& z) { return loss(X, W, z); },
+                                       Bv, 1e-3, 150, 1e-4, 1e-5, "dL/db"));
+    else
+      CHECK(!vb.grad().defined());
+    CloseReport all = merge(reports);
+    INFO(all.message);
+    CHECK(all.ok);
+  }
+}
+
+TEST_CASE("linear: a weight used twice accumulates both gradients", "[linear]") {
+  Device& d = test_device();
+  const size_t In = 5, Out = 3;
+  HostRng rng(2);
+  auto w = rng.uniform_vector(Out * In);
+  Var vw = Var::with_grad(Tensor::from_host(d, {Out, In}, w));
+  Var x1 = Var::constant(Tensor::from_host(d, {2, In}, rng.uniform_vector(2 * In)));
+  Var x2 = Var::constant(Tensor::from_host(d, {4, In}, rng.uniform_vector(4 * In)));
+  Tape tape(d);
+  Var l = add(tape, sum_all(tape, linear(tape, x1, vw)), sum_all(tape, linear(tape, x2, vw)));
+  tape.backward(l);
+  // dL/dw[o, i] = sum over the rows of both inputs of x[r, i].
+  auto a = x1.value().to_host(), c = x2.value().to_host(), g = vw.grad().to_host();
+  std::vector<double> ref(Out * In, 0.0);
+  for (size_t o = 0; o < Out; ++o)
+    for (size_t i = 0; i < In; ++i) {
+      for (size_t r = 0; r < 2; ++r) ref[o * In + i] += a[r * In + i];
+      for (size_t r = 0; r < 4; ++r) ref[o * In + i] += c[r * In + i];
+    }
+  // Sums of 6 values in [-1, 1]: a few float roundings.
+  CloseReport rep = require_close(g, ref, 1e-6, 1e-6, "dw");
+  INFO(rep.message);
+  CHECK(rep.ok);
+}
+
+TEST_CASE("linear: shapes are checked", "[linear]") {
+  Device& d = test_device();
+  Tape tape(d);
+  Var x = Var::constant(Tensor::zeros(d, {4, 5}));
+  Var w = Var::constant(Tensor::zeros(d, {3, 6}));
+  CHECK_THROWS_AS(linear(tape, x, w), ShapeError);
+  Var w2 = Var::constant(Tensor::zeros(d, {3, 5}));
+  Var b = Var::constant(Tensor::zeros(d, {5}));
+  CHECK_THROWS_AS(linear(tape, x, w2, &b), ShapeError);
+  Var w3 = Var::constant(Tensor::zeros(d, {15}));
+  CHECK_THROWS_AS(linear(tape, x, w3), ShapeError);
+}
