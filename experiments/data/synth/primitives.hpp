@@ -56,8 +56,9 @@ struct Primitive {
 /// mirroring). Zero at s = 0 for every path.
 Vec3 path_offset(const Primitive& p, double s);
 
-/// The shared inventory of `count` primitives, deterministic in `seed`. Every (path, hands)
-/// pair of the first 24 is different; locations and handshapes are spread by permutations.
+/// The shared inventory of `count` primitives, deterministic in `seed`. The first 24 hold
+/// every path once as dominant, both-mirrored and both-parallel, then dominant and
+/// non-dominant in turn; locations and handshapes are spread by permutations.
 std::vector<Primitive> make_inventory(int count, uint64_t seed);
 
 /// A primitive drawn freely from `rng` (continuous location, path, handshape, orientation),

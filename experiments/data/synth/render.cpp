@@ -132,8 +132,8 @@ struct Timeline {
   }
 };
 
-/// Python's round(x, 4) for x = i / n (correct rounding of the double, ties to even), done
-/// exactly in integers so the counter text matches PT's data for every length.
+}  // namespace
+
 double counter_value(size_t i, size_t n) {
   if (i == 0) return 0.0;
   const double x = double(i) / double(n);
@@ -148,8 +148,6 @@ double counter_value(size_t i, size_t n) {
   if (rem > half || (rem == half && (q & 1))) ++q;
   return double((unsigned long long)q) / 10000.0;
 }
-
-}  // namespace
 
 double round_to(double v, int decimals) {
   double scale = 1;

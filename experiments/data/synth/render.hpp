@@ -37,6 +37,10 @@ void render_sentence(const std::vector<std::string>& glosses, const Lexicon& lex
                      const Signer& signer, uint64_t seed, const RenderOptions& options,
                      Sequence& out);
 
+/// The counter of frame i of n (SPEC 1.2): Python's round(i / n, 4), i.e. the double i / n
+/// rounded correctly to 4 decimals with ties to even, computed exactly.
+double counter_value(size_t i, size_t n);
+
 /// Rounds to `decimals` decimals, half away from zero (the stored text precision).
 double round_to(double v, int decimals);
 
