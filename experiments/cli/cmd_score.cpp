@@ -28,11 +28,8 @@ int run_score(const ScoreOptions& o) {
                "hypothesis file '" << o.hyp << "' and reference file '" << o.ref
                                    << "' have no lines to score");
 
-  const metrics::BleuResult bleu = metrics::corpus_bleu(hyps, refs);
-  for (int n = 0; n < 4; ++n) std::printf("BLEU-%d %.2f\n", n + 1, bleu.bleu[n]);
-  std::printf("ROUGE-L %.2f\n", metrics::corpus_rouge_l(hyps, refs));
-  std::printf("chrF %.2f\n", metrics::corpus_chrf(hyps, refs));
-  if (o.gloss) std::printf("WER %.2f\n", metrics::corpus_wer(hyps, refs));
+  for (const auto& [name, value] : metrics::text_scores(hyps, refs, o.gloss))
+    std::printf("%s %.2f\n", name.c_str(), value);
   return 0;
 }
 

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace momp::metrics {
@@ -82,6 +83,15 @@ double corpus_wer(const std::vector<std::string>& hyps, const std::vector<std::s
 /// and recall averaged over the orders where both sides have n-grams, F-beta with beta 2.
 double corpus_chrf(const std::vector<std::string>& hyps, const std::vector<std::string>& refs,
                    int order = 6, double beta = 2.0);
+
+// ---- the `momp score` set (scores.cpp) ----
+
+/// Every text metric in `momp score` order, named as it prints them: BLEU-1..4, ROUGE-L, chrF,
+/// and WER when `gloss` is set (the lines are gloss sequences). Throws DataError when the sizes
+/// differ or there are no lines.
+std::vector<std::pair<std::string, double>> text_scores(const std::vector<std::string>& hyps,
+                                                        const std::vector<std::string>& refs,
+                                                        bool gloss);
 
 // ---- line files (lines.cpp) ----
 
