@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstring>
 
+#include <nlohmann/json.hpp>
+
 namespace momp {
 
 namespace {
@@ -187,6 +189,54 @@ NonFiniteFlag::Report NonFiniteFlag::read() const {
 
 void NonFiniteFlag::reset() {
   whole_.device().kernel("optim", "nonfinite_reset").launch(1, 1, flag_, report_);
+}
+
+// ---- checkpoint metadata ----
+
+nlohmann::json to_json(const OptimState& st) {
+  const AdamConfig& c = st.config;
+  nlohmann::json groups = nlohmann::json::array();
+  for (const auto& g : st.groups)
+    groups.push_back({{"name", g.name}, {"lr", g.lr}, {"weight_decay", g.weight_decay}, {"step", g.step}});
+  return {{"variant", name_of(c.variant)}, {"lr", c.lr}, {"beta1", c.beta1}, {"beta2", c.beta2},
+          {"eps", c.eps}, {"weight_decay", c.weight_decay}, {"clip_norm", c.clip_norm},
+          {"track_grad_norm", c.track_grad_norm}, {"groups", groups}};
+}
+
+namespace {
+template <class T>
+T field(const nlohmann::json& j, const char* key, const std::string& where) {
+  if (!j.is_object() || !j.contains(key))
+    throw ConfigError("optimizer state: " + where + " has no '" + key + "'");
+  try {
+    return j.at(key).get<T>();
+  } catch (const nlohmann::json::exception& e) {
+    throw ConfigError("optimizer state: " + where + "." + key + ": " + e.what());
+  }
+}
+}  // namespace
+
+OptimState optim_state_from_json(const nlohmann::json& j) {
+  OptimState st;
+  AdamConfig& c = st.config;
+  c.variant = parse_adam_variant(field<std::string>(j, "variant", "the state"));
+  c.lr = field<double>(j, "lr", "the state");
+  c.beta1 = field<double>(j, "beta1", "the state");
+  c.beta2 = field<double>(j, "beta2", "the state");
+  c.eps = field<double>(j, "eps", "the state");
+  c.weight_decay = field<double>(j, "weight_decay", "the state");
+  c.clip_norm = field<double>(j, "clip_norm", "the state");
+  c.track_grad_norm = field<bool>(j, "track_grad_norm", "the state");
+  auto groups = field<nlohmann::json>(j, "groups", "the state");
+  if (!groups.is_array()) throw ConfigError("optimizer state: 'groups' is not a list");
+  for (size_t i = 0; i < groups.size(); ++i) {
+    const std::string where = "groups[" + std::to_string(i) + "]";
+    st.groups.push_back({field<std::string>(groups[i], "name", where),
+                         field<double>(groups[i], "lr", where),
+                         field<double>(groups[i], "weight_decay", where),
+                         field<uint64_t>(groups[i], "step", where)});
+  }
+  return st;
 }
 
 }  // namespace momp

@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "core/params.hpp"
 
 namespace momp {
@@ -43,6 +45,12 @@ struct OptimState {
   AdamConfig config;
   std::vector<GroupOptimState> groups;
 };
+/// {"variant": "adam", "lr": .., "beta1": .., "beta2": .., "eps": .., "weight_decay": ..,
+///  "clip_norm": .., "track_grad_norm": .., "groups": [{"name", "lr", "weight_decay", "step"}]}
+/// Doubles round-trip exactly, so a resumed run continues with the same bits.
+nlohmann::json to_json(const OptimState& state);
+/// The inverse; a missing or mistyped key throws ConfigError naming it.
+OptimState optim_state_from_json(const nlohmann::json& j);
 
 // ---- launchers (the Adam class below drives them; op cases test them on any shape) ----
 

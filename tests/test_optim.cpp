@@ -6,6 +6,8 @@
 #include <cstring>
 #include <limits>
 
+#include <nlohmann/json.hpp>
+
 #include "core/losses.hpp"
 #include "core/optim.hpp"
 #include "tests/opcase_test.hpp"
@@ -266,6 +268,16 @@ TEST_CASE("optimizer state round-trips and names are checked", "[optim]") {
   adam.load_state(s);
   CHECK(adam.lr("gating") == 1e-4);
   CHECK(adam.state().groups[1].step == 7);
+  // Checkpoint metadata: doubles round-trip exactly.
+  s.groups[0].lr = 0.7 * 0.7 * 1e-3;  // a plateau-reduced lr, not a short decimal
+  OptimState back = optim_state_from_json(nlohmann::json::parse(to_json(s).dump()));
+  CHECK(back.groups[0].lr == s.groups[0].lr);
+  CHECK(back.groups[1].step == 7);
+  CHECK(back.config.beta2 == s.config.beta2);
+  CHECK(back.config.variant == s.config.variant);
+  nlohmann::json broken = to_json(s);
+  broken["groups"][1].erase("step");
+  CHECK_THROWS_AS(optim_state_from_json(broken), ConfigError);
   OptimState bad = s;
   bad.groups[0].name = "other";
   CHECK_THROWS(adam.load_state(bad));
