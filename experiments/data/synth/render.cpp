@@ -23,11 +23,11 @@ constexpr Vec3 kSpaceCentre{0.08, 0.10, 0.20};
 /// velocity 0.021 stored units per frame), which smooth motion alone cannot give: the lifted
 /// PHOENIX poses jitter. White noise of these sizes reproduces that (tuned with
 /// `momp data --compare`, docs/synth.md).
-constexpr double kNoiseTarget = 0.0035;    // wrist target, stored units
+constexpr double kNoiseTarget = 0.0030;    // wrist target, stored units
 constexpr double kNoiseHint = 0.03;        // elbow hint direction
 constexpr double kNoiseShoulder = 0.012;   // shoulder angles, radians
 constexpr double kNoiseWrist = 0.03;       // wrist flex / deviation / pronation, radians
-constexpr double kNoiseFinger = 0.035;     // finger and thumb angles, radians
+constexpr double kNoiseFinger = 0.030;     // finger and thumb angles, radians
 constexpr double kNoiseHead = 0.010;       // head angles, radians
 
 /// Seconds the rest pose is held at the start and at the end of a sentence.
@@ -37,7 +37,7 @@ constexpr double kRestMin = 0.20, kRestMax = 0.44;
 /// (measured by `momp synth configs/synth_phoenix.yaml`, docs/synth.md).
 constexpr double kSignTime = 0.83;
 /// Transition time: constant part plus time per stored unit of the largest wrist travel.
-constexpr double kTransitionBase = 0.06, kTransitionPerUnit = 0.45;
+constexpr double kTransitionBase = 0.04, kTransitionPerUnit = 0.60;
 
 /// The primitives' locations and paths are drawn on a generous grid; this shrinks them
 /// towards kSpaceCentre so the joint variance and the fast-motion tail (speed p95) match the
