@@ -1,8 +1,10 @@
 // Op cases of the loss kernels (core/losses.hpp): cross-entropy forward + backward, and the
 // masked regression losses for every kind x mask x normalisation. Each case runs the forward
-// and an accumulating backward (beta 0.5, upstream gradient 0.75) against a double reference.
+// and two backwards (beta 0 into NaN sentinels, and beta 0.5 onto a prior gradient of the same
+// size; upstream gradient 0.75) against a double reference.
 // Test scope: shapes on work-group edges; bench scope: B*T = 32*128 rows over the gloss and
 // text vocabularies (1089, 2892) and 151-value frames.
+#include <algorithm>
 #include <cmath>
 
 #include "core/losses.hpp"
@@ -35,11 +37,14 @@ class CrossEntropyCase : public OpCase {
     t_.resize(n_);
     for (size_t r = 0; r < n_; ++r)
       t_[r] = rng.uniform() < ignored_ ? kIgnore : (int32_t)(rng.next() % v_);
-    d0_ = rng.uniform_vector(n_ * v_);
+    // Prior gradient of the size of this op's own (~dloss * scale / (count * V)), so the
+    // accumulating check sees the new term rather than rounding noise of a large old value.
+    d0_ = rng.uniform_vector(n_ * v_, -1.0 / (n_ * v_), 1.0 / (n_ * v_));
     tx_ = Tensor::from_host(d, {n_, v_}, x_);
     tt_ = Tensor::from_host_i32(d, {n_}, t_);
     dloss_ = Tensor::from_host(d, {1}, {kDloss});
     loss_ = GuardedTensor(d, {1});
+    dx0_ = GuardedTensor(d, {n_, v_});  // beta 0: the NaN sentinels must never be read
     dx_ = GuardedTensor(d, {n_, v_});
     dx_.tensor().copy_from_host(d0_);
     opt_.ignore_index = kIgnore;
@@ -48,10 +53,11 @@ class CrossEntropyCase : public OpCase {
   }
   void run() override {
     CrossEntropySaved s = cross_entropy_forward(tx_, tt_, opt_, loss_);
+    cross_entropy_backward(tx_, tt_, s, opt_, dloss_, 0.0f, dx0_);
     cross_entropy_backward(tx_, tt_, s, opt_, dloss_, kBeta, dx_);
   }
   CloseReport check() override {
-    std::vector<double> lse(n_), grad(n_ * v_);
+    std::vector<double> lse(n_), grad(n_ * v_), acc(n_ * v_);
     double sum = 0;
     size_t valid = 0;
     for (size_t r = 0; r < n_; ++r) {
@@ -73,20 +79,28 @@ class CrossEntropyCase : public OpCase {
         double g = 0;
         if (t_[r] != kIgnore)
           g = kDloss * f * (std::exp(x_[r * v_ + c] - lse[r]) - (c == (size_t)t_[r] ? 1.0 : 0.0));
-        grad[r * v_ + c] = kBeta * d0_[r * v_ + c] + g;
+        grad[r * v_ + c] = g;
+        acc[r * v_ + c] = kBeta * d0_[r * v_ + c] + g;
       }
-    // Per row, lse - x[t] errs by the float sum of V exps (up to ~V ulps, relative) plus a few
-    // ulps of |lse| (the +60 row: ulp(66) = 4e-6); softmax values inherit that as a relative
-    // error, so the gradient gets it times dloss * f. The loss adds N ulps for the row sum.
-    const double row_err = 2e-5 + 2 * v_ * kF32;
+    // Per row, the float sum of V exps in 8 lanes errs by up to ~V/8 ulps (relative) plus a
+    // few ulps of exp/log and of |lse| (the +60 row: lse ~ 66, half an ulp = 4e-6). Softmax
+    // values, so the gradient, inherit that as a relative error; the target element's p - 1
+    // stays within it for p < 1/2. The loss adds N ulps for the sum over rows.
+    const double row_err = 1e-5 + (v_ / 8 + 8) * kF32;
+    const double gscale = kDloss * std::fabs(f);
     return merge({require_close(loss_.tensor().to_host(), std::vector<double>{loss},
-                                1e-6 + 2 * n_ * kF32, f * valid * row_err, "loss"),
+                                1e-6 + 2 * n_ * kF32, std::fabs(f) * valid * row_err, "loss"),
                   loss_.check_guards("loss"),
-                  require_close(dx_.tensor().to_host(), grad, 1e-6, kDloss * f * row_err + 1e-7,
-                                "dlogits"),
-                  dx_.check_guards("dlogits")});
+                  require_close(dx0_.tensor().to_host(), grad, row_err, 1e-6 * gscale / v_,
+                                "dlogits (beta 0)"),
+                  dx0_.check_guards("dlogits (beta 0)"),
+                  // The old value is as large as the new term: their errors add.
+                  require_close(dx_.tensor().to_host(), acc, row_err, 4 * row_err * gscale / v_ + 1e-30,
+                                "dlogits (beta 0.5)"),
+                  dx_.check_guards("dlogits (beta 0.5)")});
   }
-  double bytes() const override { return 4.0 * n_ * v_ * 4; }  // fwd read; bwd read x, dx, write dx
+  // fwd reads x; the two backwards read x (and dx once) and write dx.
+  double bytes() const override { return 4.0 * n_ * v_ * 6; }
 
  private:
   static constexpr int32_t kIgnore = -1;
@@ -97,7 +111,7 @@ class CrossEntropyCase : public OpCase {
   std::vector<float> x_, d0_;
   std::vector<int32_t> t_;
   Tensor tx_, tt_, dloss_;
-  GuardedTensor loss_, dx_;
+  GuardedTensor loss_, dx0_, dx_;
   CrossEntropyOptions opt_;
 };
 
@@ -147,17 +161,25 @@ class RegLossCase : public OpCase {
           if ((int)t >= len_[b] || rng.uniform() < 0.05) y_[i] = 0.0f;
           if (rng.uniform() < 0.02) p_[i] = y_[i];  // d = 0: L1's subgradient 0
         }
-    d0_ = rng.uniform_vector(n);
+    // Prior gradient of the size of this op's own (the pt normalisation makes it ~1e-7).
+    d0_ = rng.uniform_vector(n, -grad_size(), grad_size());
     tp_ = Tensor::from_host(d, {b_, t_, c_}, p_);
     ty_ = Tensor::from_host(d, {b_, t_, c_}, y_);
     tl_ = Tensor::from_host_i32(d, {b_}, len_);
     dloss_ = Tensor::from_host(d, {1}, {kDloss});
     loss_ = GuardedTensor(d, {1});
+    dp0_ = GuardedTensor(d, {b_, t_, c_});  // beta 0: the NaN sentinels must never be read
     dp_ = GuardedTensor(d, {b_, t_, c_});
     dp_.tensor().copy_from_host(d0_);
   }
+  double grad_size() const {
+    const double n = double(b_ * t_ * c_);
+    return o_.scale * (o_.normalisation == RegNorm::pt ? 1.0 / (n * b_)
+                                                       : o_.normalisation == RegNorm::valid_mean ? 1.0 / n : 1.0);
+  }
   void run() override {
     RegLossSaved s = reg_loss_forward(tp_, ty_, tl_, o_, loss_);
+    reg_loss_backward(tp_, ty_, tl_, s, o_, dloss_, 0.0f, dp0_);
     reg_loss_backward(tp_, ty_, tl_, s, o_, dloss_, kBeta, dp_);
   }
   bool valid(size_t i) const {
@@ -180,26 +202,32 @@ class RegLossCase : public OpCase {
     if (o_.normalisation == RegNorm::pt) div = double(n) * double(b_);
     if (o_.normalisation == RegNorm::valid_mean) div = (double)count;
     const double f = div == 0 ? 0.0 : o_.scale / div;
-    std::vector<double> grad(n);
+    std::vector<double> grad(n), acc(n);
     for (size_t i = 0; i < n; ++i) {
       double g = 0;
       if (valid(i)) {
         double e = (double)p_[i] - y_[i];
         g = kDloss * f * (l1 ? (e > 0 ? 1.0 : (e < 0 ? -1.0 : 0.0)) : 2 * e);
       }
-      grad[i] = kBeta * d0_[i] + g;
+      grad[i] = g;
+      acc[i] = kBeta * d0_[i] + g;
     }
-    // Float sums of n / 256 strided values per partial, then of the 256 partials: the
-    // worst-case relative error is about that many ulps.
-    const double rtol = 1e-6 + 2 * (n / 256 + 256) * kF32;
+    // Float sums of ceil(n / 256) contiguous values per partial, then of the (at most
+    // min(n, 256) non-zero) partials: the worst-case relative error is about that many ulps.
+    const double rtol = 1e-6 + 2 * ((n + 255) / 256 + std::min<size_t>(n, 256)) * kF32;
     return merge({require_close(loss_.tensor().to_host(), std::vector<double>{sse * f}, rtol,
                                 1e-7 * std::fabs(f), "loss"),
                   loss_.check_guards("loss"),
-                  // A few roundings per element (difference, products, accumulate).
-                  require_close(dp_.tensor().to_host(), grad, 1e-6, 1e-7, "dpred"),
-                  dp_.check_guards("dpred")});
+                  // A few roundings per element: the difference, the factor dloss * scale /
+                  // divisors (4 products/quotients), the product; exact zeros off the mask.
+                  require_close(dp0_.tensor().to_host(), grad, 1e-6, 0, "dpred (beta 0)"),
+                  dp0_.check_guards("dpred (beta 0)"),
+                  // Old and new terms of similar size: each one's roundings, absolute.
+                  require_close(dp_.tensor().to_host(), acc, 1e-6, 1e-6 * grad_size(), "dpred (beta 0.5)"),
+                  dp_.check_guards("dpred (beta 0.5)")});
   }
-  double bytes() const override { return 4.0 * b_ * t_ * c_ * 5; }  // fwd p, y; bwd p, y, dp rw
+  // fwd reads p, y; the two backwards read p, y (and dp once) and write dp.
+  double bytes() const override { return 4.0 * b_ * t_ * c_ * 9; }
 
  private:
   size_t b_, t_, c_;
@@ -207,7 +235,7 @@ class RegLossCase : public OpCase {
   std::vector<float> p_, y_, d0_;
   std::vector<int32_t> len_;
   Tensor tp_, ty_, tl_, dloss_;
-  GuardedTensor loss_, dp_;
+  GuardedTensor loss_, dp0_, dp_;
 };
 
 std::vector<std::unique_ptr<OpCase>> make_reg(CaseScope scope) {
