@@ -1,12 +1,13 @@
 // Determinism (DESIGN.md: same seed, same device, same bits): a few training-like steps of a
-// small MLP (linear + relu + linear, a masked MSE and a cross-entropy head, Adam with active
-// clipping over two parameter groups) run twice from the same seed give bit-identical
+// small MLP (linear + relu + dropout + linear, a masked MSE and a cross-entropy head, Adam with
+// active clipping over two parameter groups) run twice from the same seed give bit-identical
 // parameters and moments; another seed gives different ones.
 #include <catch2/catch.hpp>
 
 #include <cstring>
 
 #include "core/ag_linear.hpp"
+#include "core/ag_noise.hpp"
 #include "core/ag_ops.hpp"
 #include "core/losses.hpp"
 #include "core/opcase.hpp"
@@ -53,7 +54,8 @@ RunResult train(uint64_t seed, int steps) {
     tape.set_rng(seed, step);
     adam.zero_grad();
     Var vx = Var::constant(Tensor::from_host(d, {B, T, In}, x));
-    Var h = relu(tape, linear(tape, vx, w1->var, &b1->var));
+    // Dropout draws from the counter-based RNG keyed by (seed, step, op): it replays exactly.
+    Var h = dropout(tape, relu(tape, linear(tape, vx, w1->var, &b1->var)), 0.1f);
     Var pred = linear(tape, h, w2->var, &b2->var);
     Var logits = linear(tape, h, w3->var);
     RegLossOptions ro;
