@@ -17,6 +17,9 @@ Kernel bn_kernel(Device& d, const char* name) {
 // The per-row kernels (bn_apply, bn_backward_dx): work-item (channel vector, row).
 Range row_range(size_t C, size_t rows) { return Range((C + kVW - 1) / kVW, rows); }
 const Range kRowLocal(8, 32);
+// The column kernels' stage 1: work-item (channel vector, part of kColumnRowsPerPart rows).
+Range part_range(size_t C, size_t parts) { return Range((C + kVW - 1) / kVW, parts); }
+const Range kPartLocal(8, 8);
 
 struct Dims {
   size_t B = 0, T = 0, C = 0;
@@ -73,12 +76,12 @@ void masked_batch_norm_train(const Tensor& x, const Tensor& lengths, const Tenso
   Tensor part = Tensor::empty(dev, {parts, d.C});
   const unsigned rows = (unsigned)d.rows(), C = (unsigned)d.C, T = (unsigned)d.T;
   bn_kernel(dev, "bn_partials")
-      .launch(Range(d.C, parts), Range(kLocal, 1), rows, C, T, (unsigned)kColumnRowsPerPart,
+      .launch(part_range(d.C, parts), kPartLocal, rows, C, T, (unsigned)kColumnRowsPerPart,
               (unsigned)parts, 1, lengths, x, 1, saved.mean, part);
   bn_kernel(dev, "bn_mean")
       .launch(d.C, kLocal, C, (unsigned)parts, (unsigned)d.B, T, lengths, part, saved.mean, saved.count);
   bn_kernel(dev, "bn_partials")
-      .launch(Range(d.C, parts), Range(kLocal, 1), rows, C, T, (unsigned)kColumnRowsPerPart,
+      .launch(part_range(d.C, parts), kPartLocal, rows, C, T, (unsigned)kColumnRowsPerPart,
               (unsigned)parts, 1, lengths, x, 2, saved.mean, part);
   bn_kernel(dev, "bn_finish")
       .launch(d.C, kLocal, C, (unsigned)parts, eps, momentum, part, saved.mean, saved.count,
@@ -132,7 +135,7 @@ void masked_batch_norm_backward(bool training, const Tensor& x, const Tensor& le
     const size_t parts = std::max<size_t>(d.parts(), 1);
     Tensor pg = Tensor::empty(dev, {parts, d.C}), pb = Tensor::empty(dev, {parts, d.C});
     bn_kernel(dev, "bn_backward_partials")
-        .launch(Range(d.C, parts), Range(kLocal, 1), (unsigned)d.rows(), C, T,
+        .launch(part_range(d.C, parts), kPartLocal, (unsigned)d.rows(), C, T,
                 (unsigned)kColumnRowsPerPart, (unsigned)parts, training ? 1 : 0, len, x, saved.mean,
                 saved.rstd, dy, pg, pb);
     const Tensor& og = grads.dgain.defined() ? grads.dgain : sum_g;  // placeholders: never written

@@ -56,7 +56,7 @@ void layer_norm_backward(const Tensor& x, const Tensor& gain, const Tensor& mean
   const size_t parts = (r.rows + kColumnRowsPerPart - 1) / kColumnRowsPerPart;
   Tensor pg = Tensor::empty(d, {parts, r.cols}), pb = Tensor::empty(d, {parts, r.cols});
   ln_kernel(d, "layer_norm_backward_partials")
-      .launch(Range(r.cols, parts), Range(kLocal, 1), (unsigned)r.rows, (unsigned)r.cols,
+      .launch(Range((r.cols + kVW - 1) / kVW, parts), Range(8, 8), (unsigned)r.rows, (unsigned)r.cols,
               (unsigned)kColumnRowsPerPart, (unsigned)parts, x, mean, rstd, dy, pg, pb);
   const Tensor& og = grads.dgain.defined() ? grads.dgain : pg;  // placeholders are never written
   const Tensor& ob = grads.dbias.defined() ? grads.dbias : pb;

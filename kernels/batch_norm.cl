@@ -4,8 +4,8 @@
 // running statistics updated with momentum and the unbiased variance (N / (N - 1)), as
 // PyTorch does; padded frames pass through unchanged (MaskedNorm scatters only valid frames).
 // Eval: every frame normalised with the running statistics.
-// Column statistics and gradient sums use no atomics: stage 1 has one work-item per (column,
-// part of `rows_per_part` rows) summing its rows in order, stage 2 one work-item per column
+// Column statistics and gradient sums use no atomics: stage 1 has one work-item per (VW
+// channels, part of `rows_per_part` rows) summing its rows in order, stage 2 one work-item per column
 // summing the parts in order; the part size is fixed by the host from the shape, so results
 // are bit-identical on every run. No barriers, no __local memory.
 // Tunables: VW (vector width 4/8/16 of the per-row kernels, default 8, vec.h). The host
@@ -21,27 +21,33 @@ inline uint seq_len(const int use_mask, __global const int* lengths, const uint 
 }
 
 // part[p, c] = sum over the valid rows of part p of (x - centre[c])^power, power 1 or 2
-// (centre is ignored for power 1).
+// (centre is ignored for power 1), in row order. Work-item (v, p) covers VW channels
+// [v * VW, v * VW + VW) (one at a time at the tail).
 __kernel void bn_partials(const uint rows, const uint cols, const uint T, const uint rows_per_part,
                           const uint parts, const int use_mask, CTENSOR(int, lengths),
                           CTENSOR(float, x), const int power, CTENSOR(float, centre),
                           TENSOR(float, part)) {
-  const uint c = get_global_id(0), p = get_global_id(1);
-  if (c >= cols || p >= parts) return;
+  const uint c0 = get_global_id(0) * VW, p = get_global_id(1);
+  if (c0 >= cols || p >= parts) return;
   const uint begin = p * rows_per_part, end = min(rows, begin + rows_per_part);
-  const float m = power == 2 ? AT(centre)[c] : 0.0f;
-  float s = 0.0f;
-  uint b = begin / T, t = begin % T, len = seq_len(use_mask, AT(lengths), T, b);
-  for (uint r = begin; r < end; ++r, ++t) {
-    if (t == T) {  // next sequence (read only for rows that exist)
-      t = 0;
-      len = seq_len(use_mask, AT(lengths), T, ++b);
+  const bool full = c0 + VW <= cols;
+  for (uint c = c0; c < (full ? c0 + 1 : cols); ++c) {  // one vector pass, or the scalar tail
+    const floatV m = power == 2 ? (full ? vloadV(0, AT(centre) + c) : (floatV)(AT(centre)[c])) : (floatV)(0.0f);
+    floatV s = (floatV)(0.0f);
+    uint b = begin / T, t = begin % T, len = seq_len(use_mask, AT(lengths), T, b);
+    for (uint r = begin; r < end; ++r, ++t) {
+      if (t == T) {  // next sequence (read only for rows that exist)
+        t = 0;
+        len = seq_len(use_mask, AT(lengths), T, ++b);
+      }
+      if (t >= len) continue;
+      __global const float* xr = AT(x) + (ulong)r * cols + c;
+      const floatV v = (full ? vloadV(0, xr) : (floatV)(xr[0])) - m;
+      s += power == 2 ? v * v : v;
     }
-    if (t >= len) continue;
-    const float v = AT(x)[(ulong)r * cols + c] - m;
-    s += power == 2 ? v * v : v;
+    if (full) vstoreV(s, 0, AT(part) + (ulong)p * cols + c);
+    else AT(part)[(ulong)p * cols + c] = s.s0;
   }
-  AT(part)[(ulong)p * cols + c] = s;
 }
 
 // Valid frames: sum of clamp(lengths[b], 0, T) in order.
@@ -115,31 +121,43 @@ __kernel void bn_apply(const uint rows, const uint cols, const uint T, const int
   }
 }
 
-// Backward stage 1: part_g[p, c] = sum dy * xhat, part_b[p, c] = sum dy over valid rows.
+// Backward stage 1: part_g[p, c] = sum dy * xhat, part_b[p, c] = sum dy over the valid rows of
+// part p, in row order; work-items as bn_partials.
 __kernel void bn_backward_partials(const uint rows, const uint cols, const uint T,
                                    const uint rows_per_part, const uint parts, const int use_mask,
                                    CTENSOR(int, lengths), CTENSOR(float, x), CTENSOR(float, mean),
                                    CTENSOR(float, rstd), CTENSOR(float, dy), TENSOR(float, part_g),
                                    TENSOR(float, part_b)) {
-  const uint c = get_global_id(0), p = get_global_id(1);
-  if (c >= cols || p >= parts) return;
+  const uint c0 = get_global_id(0) * VW, p = get_global_id(1);
+  if (c0 >= cols || p >= parts) return;
   const uint begin = p * rows_per_part, end = min(rows, begin + rows_per_part);
-  const float m = AT(mean)[c], rs = AT(rstd)[c];
-  float sg = 0.0f, sb = 0.0f;
-  uint b = begin / T, t = begin % T, len = seq_len(use_mask, AT(lengths), T, b);
-  for (uint r = begin; r < end; ++r, ++t) {
-    if (t == T) {  // next sequence (read only for rows that exist)
-      t = 0;
-      len = seq_len(use_mask, AT(lengths), T, ++b);
+  const bool full = c0 + VW <= cols;
+  for (uint c = c0; c < (full ? c0 + 1 : cols); ++c) {
+    const floatV m = full ? vloadV(0, AT(mean) + c) : (floatV)(AT(mean)[c]);
+    const floatV rs = full ? vloadV(0, AT(rstd) + c) : (floatV)(AT(rstd)[c]);
+    floatV sg = (floatV)(0.0f), sb = (floatV)(0.0f);
+    uint b = begin / T, t = begin % T, len = seq_len(use_mask, AT(lengths), T, b);
+    for (uint r = begin; r < end; ++r, ++t) {
+      if (t == T) {
+        t = 0;
+        len = seq_len(use_mask, AT(lengths), T, ++b);
+      }
+      if (t >= len) continue;
+      const ulong i = (ulong)r * cols + c;
+      const floatV g = full ? vloadV(0, AT(dy) + i) : (floatV)(AT(dy)[i]);
+      const floatV xv = full ? vloadV(0, AT(x) + i) : (floatV)(AT(x)[i]);
+      sg += g * ((xv - m) * rs);
+      sb += g;
     }
-    if (t >= len) continue;
-    const ulong i = (ulong)r * cols + c;
-    const float g = AT(dy)[i];
-    sg += g * ((AT(x)[i] - m) * rs);
-    sb += g;
+    const ulong o = (ulong)p * cols + c;
+    if (full) {
+      vstoreV(sg, 0, AT(part_g) + o);
+      vstoreV(sb, 0, AT(part_b) + o);
+    } else {
+      AT(part_g)[o] = sg.s0;
+      AT(part_b)[o] = sb.s0;
+    }
   }
-  AT(part_g)[(ulong)p * cols + c] = sg;
-  AT(part_b)[(ulong)p * cols + c] = sb;
 }
 
 // Backward stage 2: sum_g[c], sum_b[c] over the parts in order, and when asked

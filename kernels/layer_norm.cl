@@ -1,11 +1,12 @@
 // Layer norm over the last dimension: y = (x - mean) * rstd * gain + bias with the biased
 // variance, rstd = 1 / sqrt(var + eps); forward and backward (dx, dgain, dbias).
 // Row kernels: one work-item per row in VW-wide vectors (vec.h), two-pass mean / variance.
-// Column reductions for dgain / dbias: no atomics; stage 1 has one work-item per (column,
+// Column reductions for dgain / dbias: no atomics; stage 1 has one work-item per (VW columns,
 // part of `rows_per_part` rows) summing its rows in order, stage 2 one work-item per column
 // summing the parts in order. The part size is fixed by the host from the shape alone, so the
 // same input gives the same bits on every device. No barriers, no __local memory.
-// Tunables: VW (vector width 4/8/16, default 8). The host launches fixed groups of 64.
+// Tunables: VW (vector width 4/8/16, default 8, vec.h). The host launches fixed groups of 64
+// (row kernels) and 8 x 8 (column partials).
 #include "common.h"
 #include "vec.h"
 
@@ -77,23 +78,39 @@ __kernel void layer_norm_backward_dx(const uint rows, const uint cols, CTENSOR(f
   }
 }
 
-// Stage 1: part_gain[p, c] = sum dy * xhat and part_bias[p, c] = sum dy over the rows of part p.
+// Stage 1: part_gain[p, c] = sum dy * xhat and part_bias[p, c] = sum dy over the rows of part p,
+// in row order. Work-item (v, p) covers VW columns [v * VW, v * VW + VW) (scalar at the tail).
 __kernel void layer_norm_backward_partials(const uint rows, const uint cols, const uint rows_per_part,
                                            const uint parts, CTENSOR(float, x), CTENSOR(float, mean),
                                            CTENSOR(float, rstd), CTENSOR(float, dy),
                                            TENSOR(float, part_gain), TENSOR(float, part_bias)) {
-  const uint c = get_global_id(0), p = get_global_id(1);
+  const uint c = get_global_id(0) * VW, p = get_global_id(1);
   if (c >= cols || p >= parts) return;
   const uint begin = p * rows_per_part, end = min(rows, begin + rows_per_part);
-  float sg = 0.0f, sb = 0.0f;
-  for (uint r = begin; r < end; ++r) {
-    const ulong i = (ulong)r * cols + c;
-    const float g = AT(dy)[i];
-    sg += g * ((AT(x)[i] - AT(mean)[r]) * AT(rstd)[r]);
-    sb += g;
+  const ulong out = (ulong)p * cols + c;
+  if (c + VW <= cols) {
+    floatV sg = (floatV)(0.0f), sb = (floatV)(0.0f);
+    for (uint r = begin; r < end; ++r) {
+      const ulong i = (ulong)r * cols + c;
+      const floatV g = vloadV(0, AT(dy) + i);
+      sg += g * ((vloadV(0, AT(x) + i) - AT(mean)[r]) * AT(rstd)[r]);
+      sb += g;
+    }
+    vstoreV(sg, 0, AT(part_gain) + out);
+    vstoreV(sb, 0, AT(part_bias) + out);
+  } else {
+    for (uint k = 0; c + k < cols; ++k) {
+      float sg = 0.0f, sb = 0.0f;
+      for (uint r = begin; r < end; ++r) {
+        const ulong i = (ulong)r * cols + c + k;
+        const float g = AT(dy)[i];
+        sg += g * ((AT(x)[i] - AT(mean)[r]) * AT(rstd)[r]);
+        sb += g;
+      }
+      AT(part_gain)[out + k] = sg;
+      AT(part_bias)[out + k] = sb;
+    }
   }
-  AT(part_gain)[(ulong)p * cols + c] = sg;
-  AT(part_bias)[(ulong)p * cols + c] = sb;
 }
 
 // Stage 2: out[c] = beta * out[c] + sum_p part[p, c], for one or two outputs (write_* flags).
