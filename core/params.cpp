@@ -46,6 +46,11 @@ std::vector<float> initial_values(const Param& p, uint64_t seed) {
       break;
     }
   }
+  if (p.zero_row >= 0 && p.shape.size() >= 2) {
+    size_t row = n / p.shape[0];
+    MOMP_CHECK((size_t)p.zero_row < p.shape[0], p.name << ": zero_row " << p.zero_row << " outside " << shape_str(p.shape));
+    std::fill(v.begin() + p.zero_row * row, v.begin() + (p.zero_row + 1) * row, 0.0f);
+  }
   return v;
 }
 

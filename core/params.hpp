@@ -18,6 +18,7 @@ struct Param {
   std::string name;  ///< full module path, e.g. "encoder.layers.0.attn.q.weight"
   Shape shape;
   Init init = Init::xavier_uniform;
+  int zero_row = -1;  ///< a row set to 0 after init (an embedding's padding row), or -1
   size_t offset = 0;  ///< in floats, into the group's flat buffers (aligned to 16)
   Var var;            ///< valid after ParamGroup::finalize()
 };

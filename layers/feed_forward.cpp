@@ -1,0 +1,36 @@
+#include "layers/feed_forward.hpp"
+
+#include "core/ag_noise.hpp"
+
+namespace momp {
+
+FeedForward::Options FeedForward::Options::from_yaml(const ConfigNode& node) {
+  node.check_keys({"type", "dim", "ff", "dropout", "pt_fixed_dropout"});
+  Options o;
+  o.dim = node.require<unsigned long>("dim");
+  o.ff = node.require<unsigned long>("ff");
+  o.dropout = node.get<float>("dropout", 0.0f);
+  o.pt_fixed_dropout = node.get<bool>("pt_fixed_dropout", false);
+  return o;
+}
+
+FeedForward::FeedForward(const Options& o, LayerBuild& build, const std::string& path)
+    : SequenceLayer(path), options_(o) {
+  norm_ = child(std::make_unique<LayerNorm>(LayerNorm::Options{o.dim}, build, sub("layer_norm")));
+  in_ = child(std::make_unique<Linear>(Linear::Options{o.dim, o.ff, true}, build, sub("linear_in")));
+  out_ = child(std::make_unique<Linear>(Linear::Options{o.ff, o.dim, true}, build, sub("linear_out")));
+}
+
+std::string FeedForward::describe() const {
+  return std::to_string(options_.dim) + " -> " + std::to_string(options_.ff) + " -> " +
+         std::to_string(options_.dim) + ", dropout " + std::to_string(p()).substr(0, 4);
+}
+
+Var FeedForward::forward(Tape& tape, const Var& x, const SeqContext&) {
+  Var h = dropout(tape, relu(tape, in_->forward(tape, norm_->forward(tape, x))), p());
+  return add(tape, x, dropout(tape, out_->forward(tape, h), p()));
+}
+
+MOMP_REGISTER_LAYER("feed_forward", FeedForward);
+
+}  // namespace momp

@@ -1,0 +1,105 @@
+// Models: parameter counts against SPEC 2.8's formula, and end-to-end gradients of a tiny
+// Progressive Transformer against finite differences of its own device forward.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+#include "core/ag_ops.hpp"
+#include "core/opcase.hpp"
+#include "layers/progressive_transformer.hpp"
+#include "tests/test_device.hpp"
+
+using namespace momp;
+using momp::test::test_device;
+
+namespace {
+
+std::string pt_yaml(int d, int ff, int heads, int layers) {
+  std::string stack = "    num_layers: " + std::to_string(layers) + "\n    num_heads: " + std::to_string(heads) +
+                      "\n    hidden_size: " + std::to_string(d) + "\n    ff_size: " + std::to_string(ff) +
+                      "\n    dropout: 0.0\n";
+  return "model:\n  type: progressive_transformer\n  encoder:\n    type: transformer_encoder\n" + stack +
+         "  decoder:\n    type: transformer_decoder\n" + stack;
+}
+
+// SPEC 2.8: attention 4(d^2+d), FF 2df+f+d, LN 2d; encoder layer = attn + FF + 2 LN, decoder
+// layer = 2 attn + FF + 3 LN, a final LN per stack, target Linear 151d+d, output 151d, V d.
+size_t pt_formula(size_t v, size_t d, size_t f, size_t layers) {
+  size_t attn = 4 * (d * d + d), ff = 2 * d * f + f + d, ln = 2 * d;
+  size_t enc = layers * (attn + ff + 2 * ln) + ln, dec = layers * (2 * attn + ff + 3 * ln) + ln;
+  return enc + dec + (151 * d + d) + 151 * d + v * d;
+}
+
+}  // namespace
+
+TEST_CASE("the PT parameter count equals SPEC 2.8's formula (15,427,584)", "[models]") {
+  ParamGroup group("main");
+  LayerBuild build{&group, 1089, 0, 151};
+  auto root = ConfigNode::load_string(pt_yaml(512, 2048, 4, 2), "pt.yaml");
+  auto model = build_layer(root.section("model"), build, "");
+  CHECK(pt_formula(1089, 512, 2048, 2) == 15427584);
+  CHECK(model->param_count() == 15427584);
+  CHECK(group.count() == 15427584);
+  CHECK(describe_tree(*model).find("15427584") != std::string::npos);
+}
+
+TEST_CASE("a tiny PT's gradients match finite differences of its forward", "[models][grad]") {
+  Device& d = test_device();
+  ParamGroup group("main");
+  LayerBuild build{&group, 9, 0, 151};
+  auto root = ConfigNode::load_string(pt_yaml(8, 12, 2, 1), "tiny.yaml");
+  auto model = build_layer_as<ProgressiveTransformer>(root.section("model"), build, "");
+  group.finalize(d, 3);
+
+  const size_t B = 2, S = 4, T = 5;
+  HostRng rng(17);
+  ModelBatch batch;
+  batch.src = Tensor::from_host_i32(d, {B, S}, {4, 5, 6, 3, 7, 8, 3, 1});  // second: 3 tokens + pad
+  batch.src_lengths = Tensor::from_host_i32(d, {B}, {4, 3});
+  batch.trg_input = Tensor::from_host(d, {B, T, 151}, rng.uniform_vector(B * T * 151, -0.5, 0.5));
+  batch.trg_lengths = Tensor::from_host_i32(d, {B}, {5, 3});
+  Tensor weights = Tensor::from_host(d, {B, T, 151}, rng.uniform_vector(B * T * 151));
+
+  auto loss_of = [&](Tape& tape) {
+    Var out = model->forward(tape, batch);
+    return sum_all(tape, mul(tape, out, Var::constant(weights)));
+  };
+  Tape tape(d);
+  tape.set_training(false);  // no dropout: the function is deterministic
+  group.zero_grad();
+  Var loss = loss_of(tape);
+  tape.backward(loss);
+  std::vector<float> grads = group.grads().to_host();
+  std::vector<float> values = group.values().to_host();
+
+  // Every parameter tensor gets some gradient (the padding row of the table excepted).
+  for (const auto& p : group.params()) {
+    double norm = 0;
+    for (size_t i = 0; i < shape_numel(p->shape); ++i) norm += std::fabs(grads[p->offset + i]);
+    INFO(p->name);
+    CHECK(norm > 0);
+  }
+  // Central differences of the float device forward at spread-out coordinates. eps 2e-3 keeps
+  // the feed-forward ReLUs from crossing their kinks (1e-2 did, giving 10% errors) while the
+  // float loss still resolves the difference to about 1e-3.
+  Tape eval(d);
+  eval.set_training(false);
+  eval.set_recording(false);
+  size_t checked = 0;
+  for (size_t i = 0; i < group.size(); i += 53) {
+    if (grads[i] == 0.0f) continue;
+    float orig = values[i];
+    auto at = [&](float v) {
+      values[i] = v;
+      group.values().copy_from_host(values);
+      return (double)loss_of(eval).value().to_host()[0];
+    };
+    const float eps = 2e-3f;
+    double numeric = (at(orig + eps) - at(orig - eps)) / (2.0 * eps);
+    at(orig);
+    INFO("parameter element " << i << ": analytic " << grads[i] << ", numeric " << numeric);
+    CHECK(std::fabs(numeric - grads[i]) <= 2e-2 * std::fabs(numeric) + 2e-3);
+    ++checked;
+  }
+  CHECK(checked > 20);
+}
