@@ -12,6 +12,7 @@
 #include "experiments/data/corpus_stats.hpp"
 #include "experiments/data/data_config.hpp"
 #include "experiments/data/pt_loader.hpp"
+#include "experiments/data/run_vocabularies.hpp"
 #include "experiments/data/vocabulary.hpp"
 
 namespace momp {
@@ -111,18 +112,9 @@ void print_stats(const std::vector<CorpusStats>& cols, const std::vector<std::st
 
 /// Source and gloss vocabularies as training would build them, plus unknown-token rates.
 void print_vocabularies(const DataConfig& cfg, const std::vector<Split>& splits) {
-  const Split& train = splits[0];
-  std::vector<std::string> src_lines, gloss_lines;
-  for (const auto& s : train.sequences) {
-    src_lines.push_back(source_line(s, cfg.src));
-    gloss_lines.push_back(s.gloss);
-  }
-  Vocabulary src = cfg.src_vocab.empty()
-                       ? Vocabulary::build(Vocabulary::Kind::source, src_lines)
-                       : Vocabulary::load(cfg.src_vocab, Vocabulary::Kind::source);
-  Vocabulary gloss = cfg.gloss_vocab.empty()
-                         ? Vocabulary::build(Vocabulary::Kind::gloss, gloss_lines)
-                         : Vocabulary::load(cfg.gloss_vocab, Vocabulary::Kind::gloss);
+  RunVocabularies vocabs = load_run_vocabularies(cfg);
+  const Vocabulary& src = vocabs.source;
+  const Vocabulary& gloss = vocabs.gloss;
   std::printf(
       "vocabulary: source (%s) %zu = %zu tokens + %zu specials (%s); gloss (CTC) %zu = %zu glosses "
       "+ %zu specials (%s)\n",
