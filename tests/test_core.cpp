@@ -221,7 +221,7 @@ TEST_CASE("config errors name file, line and key", "[core][config]") {
   CHECK_THROWS_AS(ConfigNode::load_string("a: [1, 2\n", "bad.yaml"), ConfigError);
 }
 
-TEST_CASE("--set overrides parse YAML values and create keys", "[core][config]") {
+TEST_CASE("config overrides (--set) parse YAML values and create keys", "[core][config]") {
   ConfigNode root = ConfigNode::load_string("training:\n  lr: 0.001\n", "exp.yaml");
   root.apply_override("training.lr=0.0005");
   root.apply_override("training.stage=bcd");
