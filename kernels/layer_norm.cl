@@ -4,7 +4,7 @@
 // Column reductions for dgain / dbias: no atomics; stage 1 has one work-item per (VW columns,
 // part of `rows_per_part` rows) summing its rows in order, stage 2 one work-item per column
 // summing the parts in order. The part size is fixed by the host from the shape alone, so the
-// same input gives the same bits on every device. No barriers, no __local memory.
+// same input gives the same bits on every run. No barriers, no __local memory.
 // Tunables: VW (vector width 4/8/16, default 8, vec.h). The host launches fixed groups of 64
 // (row kernels) and 8 x 8 (column partials).
 #include "common.h"
