@@ -4,7 +4,6 @@
 // around the 4-value Philox block and the 64-wide group; bench scope: PT's decoder input
 // (B=32, T=128, 151 features) and dropout on 4096 x 256 / 4096 x 1024 activations.
 #include <cmath>
-#include <cstring>
 
 #include "core/noise.hpp"
 #include "core/rng.hpp"
@@ -19,10 +18,12 @@ const RngKey kKey{0x123456789abcdefull, (5ull << 32) + 77, 3};
 
 class RandomBitsCase : public OpCase {
  public:
-  explicit RandomBitsCase(size_t n) : n_(n) {}
-  std::string params() const override { return "random_bits," + kv("n", n_); }
+  RandomBitsCase(size_t n, bool one_block) : n_(n), one_block_(one_block) {}
+  std::string params() const override {
+    return std::string(one_block_ ? "random_bits_one_block," : "random_bits,") + kv("n", n_);
+  }
   void setup(Device& d) override { out_ = GuardedTensor(d, {n_}, DType::i32); }
-  void run() override { random_bits(kKey, out_); }
+  void run() override { random_bits(kKey, out_, one_block_); }
   CloseReport check() override {
     std::vector<int32_t> got = out_.tensor().to_host_i32();
     CloseReport r;
@@ -42,6 +43,7 @@ class RandomBitsCase : public OpCase {
 
  private:
   size_t n_;
+  bool one_block_;
   GuardedTensor out_;
 };
 
@@ -124,7 +126,8 @@ class FeatureNoiseCase : public OpCase {
 std::vector<std::unique_ptr<OpCase>> make_noise(CaseScope scope) {
   std::vector<std::unique_ptr<OpCase>> cases;
   if (scope == CaseScope::test) {
-    for (size_t n : {1, 2, 3, 4, 5, 7, 31, 33, 63, 64, 65, 257, 1001}) cases.push_back(std::make_unique<RandomBitsCase>(n));
+    for (size_t n : {1, 2, 3, 4, 5, 7, 31, 32, 33, 63, 64, 65, 257, 1001})
+      for (bool one_block : {false, true}) cases.push_back(std::make_unique<RandomBitsCase>(n, one_block));
     for (size_t n : {1, 7, 33, 65, 1001})
       for (float p : {0.0f, 0.1f, 0.5f, 1.0f}) {
         cases.push_back(std::make_unique<DropoutCase>(false, n, p, 0.0f));
@@ -135,7 +138,8 @@ std::vector<std::unique_ptr<OpCase>> make_noise(CaseScope scope) {
       for (bool zl : {false, true}) cases.push_back(std::make_unique<FeatureNoiseCase>(5, cols, zl));
     cases.push_back(std::make_unique<FeatureNoiseCase>(33, 151, true));
   } else {
-    cases.push_back(std::make_unique<RandomBitsCase>(4096 * 256));
+    cases.push_back(std::make_unique<RandomBitsCase>(4096 * 256, false));
+    cases.push_back(std::make_unique<RandomBitsCase>(4096 * 256, true));
     for (size_t n : {4096 * 256, 4096 * 1024}) {
       cases.push_back(std::make_unique<DropoutCase>(false, n, 0.1f, 0.0f));
       cases.push_back(std::make_unique<DropoutCase>(true, n, 0.1f, 0.0f));
