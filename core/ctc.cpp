@@ -228,26 +228,35 @@ std::vector<CtcHypothesis> ctc_beam_decode(const float* lp, size_t T, size_t V,
         npnb[q] = lse(npnb[q], extension((size_t)parent[q], c));
         merged[(size_t)parent[q]].push_back(c);
       }
-    cand.clear();
-    for (size_t i = 0; i < n; ++i)
-      for (size_t c = 0; c < V; ++c) {
-        if ((int)c == o.blank) continue;
-        if (std::find(merged[i].begin(), merged[i].end(), (int32_t)c) != merged[i].end()) continue;
-        const double score = extension(i, (int32_t)c);
-        if (score != kNegInf) cand.push_back({score, i, (int32_t)c});
-      }
-    for (size_t q = 0; q < n; ++q) {
-      const double stay = lse(npb[q], npnb[q]);
-      if (stay != kNegInf) cand.push_back({stay, q, -1});
-    }
-    // Best first; ties in candidate order (deterministic).
+    // The best beam_width candidates, kept in a heap whose front is the worst of them: most
+    // of the beam * V extensions are rejected by one comparison. `better` is a total order
+    // (score, then candidate order), so ties resolve the same way every time.
     auto better = [](const Candidate& a, const Candidate& b) {
       if (a.score != b.score) return a.score > b.score;
       if (a.from != b.from) return a.from < b.from;
       return a.c < b.c;
     };
-    const size_t keep = std::min(o.beam_width, cand.size());
-    std::partial_sort(cand.begin(), cand.begin() + keep, cand.end(), better);
+    cand.clear();
+    auto offer = [&](const Candidate& c) {
+      if (c.score == kNegInf) return;
+      if (cand.size() < o.beam_width) {
+        cand.push_back(c);
+        std::push_heap(cand.begin(), cand.end(), better);
+      } else if (better(c, cand.front())) {
+        std::pop_heap(cand.begin(), cand.end(), better);
+        cand.back() = c;
+        std::push_heap(cand.begin(), cand.end(), better);
+      }
+    };
+    for (size_t i = 0; i < n; ++i)
+      for (size_t c = 0; c < V; ++c) {
+        if ((int)c == o.blank) continue;
+        if (std::find(merged[i].begin(), merged[i].end(), (int32_t)c) != merged[i].end()) continue;
+        offer({extension(i, (int32_t)c), i, (int32_t)c});
+      }
+    for (size_t q = 0; q < n; ++q) offer({lse(npb[q], npnb[q]), q, -1});
+    std::sort_heap(cand.begin(), cand.end(), better);  // best first
+    const size_t keep = cand.size();
     std::vector<Prefix> next;
     next.reserve(keep);
     for (size_t k = 0; k < keep; ++k) {
@@ -260,7 +269,7 @@ std::vector<CtcHypothesis> ctc_beam_decode(const float* lp, size_t T, size_t V,
         next.push_back(std::move(p));
       }
     }
-    if (next.empty()) break;  // every path has probability 0 (a -inf frame): keep the last beam
+    if (next.empty()) return {{{}, kNegInf}};  // every alignment has probability 0
     beam = std::move(next);
   }
   std::vector<CtcHypothesis> hyps;

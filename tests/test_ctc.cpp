@@ -399,6 +399,21 @@ TEST_CASE("ctc prefix beam search finds the labelling greedy decoding misses", "
   CHECK(hyps[1].log_prob == Approx(std::log(0.36)).epsilon(1e-6));
 }
 
+TEST_CASE("ctc decoders on frames that rule every labelling out", "[ctc][decode]") {
+  // Frame 1 gives every label probability 0: no alignment survives.
+  std::vector<float> lp = {0.0f, -INFINITY, -INFINITY, -INFINITY};
+  auto hyps = ctc_beam_decode(lp.data(), 2, 2, CtcBeamOptions{});
+  REQUIRE(hyps.size() == 1);
+  CHECK(hyps[0].labels.empty());
+  CHECK(hyps[0].log_prob == -INFINITY);
+  // Only "a" at frame 1 is possible after a blank: the beam keeps exactly that path.
+  lp = {0.0f, -INFINITY, -INFINITY, 0.0f};
+  hyps = ctc_beam_decode(lp.data(), 2, 2, CtcBeamOptions{});
+  REQUIRE(hyps.size() == 1);
+  CHECK(hyps[0].labels == std::vector<int32_t>{1});
+  CHECK(hyps[0].log_prob == 0.0);
+}
+
 TEST_CASE("ctc beam search with a wide beam is exact on a tiny case", "[ctc][decode]") {
   // Beam wider than the number of prefixes: nothing is pruned, so the scores are the exact
   // labelling probabilities and the best hypothesis is the most probable labelling.
