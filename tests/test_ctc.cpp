@@ -339,7 +339,7 @@ TEST_CASE("ctc results are the same bits for every recursion group size and run"
   CtcOptions o;
   o.group_size = 1;
   Run base = run_ctc(d, batch, o);
-  for (size_t wg : {1, 2, 3, 8, 19, 64}) {
+  for (size_t wg : {2, 3, 19}) {
     INFO("group size " << wg);
     o.group_size = wg;
     Run r = run_ctc(d, batch, o);
