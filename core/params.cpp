@@ -38,6 +38,13 @@ std::vector<float> initial_values(const Param& p, uint64_t seed) {
       for (auto& x : v) x = (float)rng.uniform(-a, a);
       break;
     }
+    case Init::xavier_uniform_stacked: {
+      size_t fan_out = p.shape.size() >= 3 ? p.shape[p.shape.size() - 2] : n;
+      size_t fan_in = p.shape.size() >= 3 ? p.shape.back() : n;
+      double a = std::sqrt(6.0 / double(fan_in + fan_out));
+      for (auto& x : v) x = (float)rng.uniform(-a, a);
+      break;
+    }
     case Init::normal_001: {
       for (auto& x : v) {  // Box-Muller on the portable host RNG
         double u1 = std::max(rng.uniform(), 1e-300), u2 = rng.uniform();

@@ -12,7 +12,9 @@
 
 namespace momp {
 
-enum class Init { zeros, ones, xavier_uniform, normal_001 };
+/// xavier_uniform_stacked: a stack [G, out, in] of G weights, each Xavier-uniform over its own
+/// fan_in = in, fan_out = out (the mixture's per-expert weights, docs/moe.md).
+enum class Init { zeros, ones, xavier_uniform, normal_001, xavier_uniform_stacked };
 
 struct Param {
   std::string name;  ///< full module path, e.g. "encoder.layers.0.attn.q.weight"

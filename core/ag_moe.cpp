@@ -1,0 +1,269 @@
+#include "core/ag_moe.hpp"
+
+#include "core/basic_ops.hpp"
+#include "core/gemm.hpp"
+
+namespace momp {
+
+namespace {
+
+constexpr size_t kLocal = 64;
+
+size_t last_dim(const Var& v) { return v.shape().empty() ? 0 : v.shape().back(); }
+
+Shape with_last(Shape s, size_t last) {
+  s.back() = last;
+  return s;
+}
+
+}  // namespace
+
+Var grouped_linear(Tape& tape, const Var& x, const Var& w, const Var* bias, bool shared_input) {
+  MOMP_REQUIRE(w.defined() && w.value().rank() == 3, ShapeError,
+               "grouped_linear: w has shape " << (w.defined() ? shape_str(w.shape()) : "[]")
+                                              << ", expected [groups, out, in]");
+  const size_t G = w.shape()[0], out_f = w.shape()[1], in_f = w.shape()[2];
+  const size_t x_cols = shared_input ? in_f : G * in_f;
+  MOMP_REQUIRE(x.value().rank() >= 1 && last_dim(x) == x_cols, ShapeError,
+               "grouped_linear: x has shape " << shape_str(x.shape()) << ", expected [..., "
+                                              << x_cols << "] for w " << shape_str(w.shape()));
+  if (bias) check_shape("grouped_linear", "bias", bias->value(), {G, out_f});
+  const size_t rows = x.value().numel() / x_cols;
+  Tensor y = Tensor::empty(tape.device(), with_last(x.shape(), G * out_f));
+  Tensor x2 = x.value().view({rows, x_cols}), y2 = y.view({rows, G * out_f});
+  const Tensor w_flat = w.value().view({G * out_f, in_f});
+  Tensor b_flat = bias ? bias->value().view({G * out_f}) : Tensor();
+
+  // The per-group GEMM layouts (grouped input): group g's matrices start at g * in (x),
+  // g * out (y), g * out * in (w); rows of x and y are strided by the whole group width.
+  GemmSpec fwd;
+  fwd.m = rows, fwd.n = out_f, fwd.k = in_f, fwd.trans_b = true, fwd.batch_outer = G;
+  fwd.a = {G * in_f, in_f, 0};
+  fwd.b = {in_f, out_f * in_f, 0};
+  fwd.c = {G * out_f, out_f, 0};
+  fwd.bias = {0, out_f, 0};
+  if (shared_input) {
+    // Every group reads the same x: one GEMM over the stacked weight, y [rows, G * out].
+    if (bias)
+      gemm_bias(x2, w_flat, b_flat, y2, false, true);
+    else
+      gemm(x2, w_flat, y2, false, true);
+  } else {
+    gemm_strided(fwd, x2, w.value(), y, bias ? bias->value() : Tensor());
+  }
+
+  Var b = bias ? *bias : Var();
+  Var out = make_output(tape, y, {&x, &w, bias});
+  if (out.requires_grad())
+    tape.record([x, w, b, out, rows, x_cols, G, in_f, out_f, shared_input] {
+      Tensor dy = out.grad().view({rows, G * out_f});
+      float beta;
+      if (x.requires_grad()) {
+        Tensor dx = x.grad_target(beta).view({rows, x_cols});
+        if (shared_input) {
+          gemm(dy, w.value().view({G * out_f, in_f}), dx, false, false, 1.0f, beta);  // sum_g dy_g w_g
+        } else {
+          GemmSpec s;
+          s.m = rows, s.n = in_f, s.k = out_f, s.batch_outer = G, s.beta = beta;
+          s.a = {G * out_f, out_f, 0};
+          s.b = {in_f, out_f * in_f, 0};
+          s.c = {G * in_f, in_f, 0};
+          gemm_strided(s, dy, w.value(), dx);
+        }
+      }
+      if (w.requires_grad()) {
+        Tensor dw = w.grad_target(beta);
+        if (shared_input) {
+          gemm(dy, x.value().view({rows, in_f}), dw.view({G * out_f, in_f}), true, false, 1.0f, beta);
+        } else {
+          GemmSpec s;  // dw_g = dy_g^T x_g
+          s.m = out_f, s.n = in_f, s.k = rows, s.trans_a = true, s.batch_outer = G, s.beta = beta;
+          s.a = {G * out_f, out_f, 0};
+          s.b = {G * in_f, in_f, 0};
+          s.c = {in_f, out_f * in_f, 0};
+          gemm_strided(s, dy, x.value().view({rows, x_cols}), dw);
+        }
+      }
+      if (b.defined() && b.requires_grad()) {
+        Tensor db = b.grad_target(beta);
+        bias_grad(dy, db.view({G * out_f}), beta);
+      }
+    });
+  return out;
+}
+
+Var grouped_layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float eps) {
+  MOMP_REQUIRE(gain.defined() && gain.value().rank() == 2, ShapeError,
+               "grouped_layer_norm: gain has shape " << (gain.defined() ? shape_str(gain.shape()) : "[]")
+                                                     << ", expected [groups, C]");
+  const size_t G = gain.shape()[0], C = gain.shape()[1];
+  check_shape("grouped_layer_norm", "bias", bias.value(), {G, C});
+  MOMP_REQUIRE(x.value().rank() >= 1 && last_dim(x) == G * C, ShapeError,
+               "grouped_layer_norm: x has shape " << shape_str(x.shape()) << ", expected [..., "
+                                                  << G * C << "] for gain " << shape_str(gain.shape()));
+  Device& d = tape.device();
+  const size_t rows = x.value().numel() / (G * C), n = rows * G * C;
+  Tensor ones = Tensor::empty(d, {C}), zeros = Tensor::zeros(d, {C});
+  ones.fill(1.0f);
+  Tensor xhat = Tensor::empty(d, {rows * G, C});
+  Tensor mean = Tensor::empty(d, {rows * G}), rstd = Tensor::empty(d, {rows * G});
+  layer_norm(x.value().view({rows * G, C}), ones, zeros, eps, xhat, mean, rstd);
+  Tensor y = Tensor::empty(d, x.shape());
+  if (n)
+    d.kernel("moe", "affine_forward")
+        .launch(n, kLocal, (unsigned)n, (unsigned)(G * C), xhat, gain.value(), bias.value(), y);
+
+  Var out = make_output(tape, y, {&x, &gain, &bias});
+  if (out.requires_grad())
+    tape.record([x, gain, bias, out, ones, xhat, mean, rstd, rows, G, C, n] {
+      Device& dev = out.value().device();
+      Tensor dy = out.grad();
+      float beta;
+      if (gain.requires_grad()) {
+        Tensor dg = gain.grad_target(beta);
+        dev.kernel("moe", "column_dot")
+            .launch(G * C, kLocal, (unsigned)rows, (unsigned)(G * C), dy, xhat, beta, dg);
+      }
+      if (bias.requires_grad()) {
+        Tensor db = bias.grad_target(beta);
+        bias_grad(dy.view({rows, G * C}), db.view({G * C}), beta);
+      }
+      if (x.requires_grad()) {
+        Tensor dxhat = Tensor::empty(dev, {rows * G, C});
+        if (n)
+          dev.kernel("moe", "affine_backward_x")
+              .launch(n, kLocal, (unsigned)n, (unsigned)(G * C), dy, gain.value(), 0.0f, dxhat);
+        LayerNormGrads g;
+        g.dx = x.grad_target(g.beta_x).view({rows * G, C});
+        layer_norm_backward(x.value().view({rows * G, C}), ones, mean, rstd, dxhat, g);
+      }
+    });
+  return out;
+}
+
+namespace {
+
+// rows and K from alpha [..., K] and checks ye [..., K * F] against it.
+size_t mixture_rows(const char* op, const Tensor& ye, const Tensor& alpha, size_t F, size_t& K) {
+  MOMP_REQUIRE(alpha.rank() >= 1 && alpha.shape().back() > 0, ShapeError,
+               op << ": alpha has shape " << shape_str(alpha.shape()));
+  K = alpha.shape().back();
+  check_shape(op, "experts", ye, with_last(alpha.shape(), K * F));
+  return alpha.numel() / K;
+}
+
+}  // namespace
+
+Var moe_blend(Tape& tape, const Var& ye, const Var& alpha, size_t F) {
+  size_t K = 0;
+  const size_t rows = mixture_rows("moe_blend", ye.value(), alpha.value(), F, K);
+  Device& d = tape.device();
+  Tensor y = Tensor::empty(d, with_last(alpha.shape(), F));
+  if (rows > 0 && F > 0)
+    d.kernel("moe", "blend_forward")
+        .launch(rows * F, kLocal, (unsigned)rows, (unsigned)K, (unsigned)F, ye.value(), alpha.value(), y);
+  Var out = make_output(tape, y, {&ye, &alpha});
+  if (out.requires_grad())
+    tape.record([ye, alpha, out, rows, K, F] {
+      Device& dev = out.value().device();
+      float beta;
+      if (ye.requires_grad()) {
+        Tensor dye = ye.grad_target(beta);
+        dev.kernel("moe", "blend_backward_experts")
+            .launch(rows * K * F, kLocal, (unsigned)rows, (unsigned)K, (unsigned)F, alpha.value(),
+                    out.grad(), beta, dye);
+      }
+      if (alpha.requires_grad()) {
+        Tensor da = alpha.grad_target(beta);
+        dev.kernel("moe", "blend_backward_alpha")
+            .launch(rows * K, kLocal, (unsigned)rows, (unsigned)K, (unsigned)F, ye.value(),
+                    out.grad(), beta, da);
+      }
+    });
+  return out;
+}
+
+Var moe_select(Tape& tape, const Var& ye, const Tensor& choice, size_t F) {
+  MOMP_REQUIRE(choice.dtype() == DType::i32 && F > 0, ShapeError, "moe_select: choice must be int32");
+  const size_t rows = choice.numel();
+  MOMP_REQUIRE(rows > 0 && ye.value().numel() % (rows * F) == 0, ShapeError,
+               "moe_select: experts " << shape_str(ye.shape()) << " do not fit " << rows
+                                      << " frames of " << F);
+  const size_t K = ye.value().numel() / (rows * F);
+  Shape y_shape = choice.shape();
+  y_shape.push_back(F);
+  check_shape("moe_select", "experts", ye.value(), with_last(y_shape, K * F));
+  Device& d = tape.device();
+  Tensor y = Tensor::empty(d, y_shape);
+  d.kernel("moe", "select_forward")
+      .launch(rows * F, kLocal, (unsigned)rows, (unsigned)K, (unsigned)F, ye.value(), choice, y);
+  Var out = make_output(tape, y, {&ye});
+  if (out.requires_grad())
+    tape.record([ye, choice, out, rows, K, F] {
+      float beta;
+      Tensor dye = ye.grad_target(beta);
+      out.value().device().kernel("moe", "select_backward")
+          .launch(rows * K * F, kLocal, (unsigned)rows, (unsigned)K, (unsigned)F, choice,
+                  out.grad(), beta, dye);
+    });
+  return out;
+}
+
+Tensor choose_expert(const Tensor& alpha, float eps, bool argmax, const RngKey& key) {
+  MOMP_REQUIRE(alpha.rank() >= 1 && alpha.shape().back() > 0, ShapeError,
+               "choose_expert: alpha has shape " << shape_str(alpha.shape()));
+  MOMP_REQUIRE(eps >= 0.0f && eps <= 1.0f, ShapeError, "choose_expert: eps = " << eps << " is outside [0, 1]");
+  const size_t K = alpha.shape().back(), rows = alpha.numel() / K;
+  Shape s = alpha.shape();
+  s.pop_back();
+  Tensor choice = Tensor::empty(alpha.device(), s, DType::i32);
+  if (rows)
+    alpha.device().kernel("moe", "choose_expert")
+        .launch(rows, kLocal, (unsigned)rows, (unsigned)K, alpha, eps, argmax ? 1 : 0, key.seed,
+                key.step, (unsigned)key.op, choice);
+  return choice;
+}
+
+Var mask_logits(Tape& tape, const Var& logits, const Tensor& masked) {
+  const size_t K = last_dim(logits);
+  check_shape("mask_logits", "masked", masked, {K});
+  const size_t n = logits.value().numel();
+  Tensor y = Tensor::empty(tape.device(), logits.shape());
+  if (n)
+    tape.device().kernel("moe", "mask_logits")
+        .launch(n, kLocal, (unsigned)n, (unsigned)K, logits.value(), masked, y);
+  Var out = make_output(tape, y, {&logits});
+  if (out.requires_grad())
+    tape.record([logits, out] {
+      // The identity: the softmax after it already gives masked logits a zero gradient.
+      float beta;
+      Tensor dx = logits.grad_target(beta);
+      axpby(1.0f, out.grad(), beta, dx);
+    });
+  return out;
+}
+
+Var alpha_losses(Tape& tape, const Var& alpha, const Tensor& lengths, bool literal) {
+  MOMP_REQUIRE(alpha.value().rank() == 3, ShapeError,
+               "alpha_losses: alpha has shape " << shape_str(alpha.shape()) << ", expected [B, T, K]");
+  const size_t B = alpha.shape()[0], T = alpha.shape()[1], K = alpha.shape()[2];
+  MOMP_REQUIRE(lengths.dtype() == DType::i32, ShapeError, "alpha_losses: lengths must be int32");
+  check_shape("alpha_losses", "lengths", lengths, {B});
+  Device& d = tape.device();
+  Tensor out = Tensor::empty(d, {2}), stats = Tensor::empty(d, {K + 1});
+  d.kernel("moe", "alpha_losses_forward")
+      .launch(1, 1, (unsigned)B, (unsigned)T, (unsigned)K, alpha.value(), lengths, literal ? 1 : 0,
+              out, stats);
+  Var res = make_output(tape, out, {&alpha});
+  if (res.requires_grad())
+    tape.record([alpha, lengths, literal, res, stats, B, T, K] {
+      float beta;
+      Tensor da = alpha.grad_target(beta);
+      res.value().device().kernel("moe", "alpha_losses_backward")
+          .launch(B * T * K, kLocal, (unsigned)B, (unsigned)T, (unsigned)K, alpha.value(), lengths,
+                  literal ? 1 : 0, stats, res.grad(), beta, da);
+    });
+  return res;
+}
+
+}  // namespace momp

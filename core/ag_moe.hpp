@@ -1,0 +1,50 @@
+// Differentiable ops of the mixture of motion primitives (layers/motion_primitives.hpp,
+// docs/moe.md). G groups (experts) run in the same launches: activations are [..., G * C]
+// with group g's features at [g * C, (g + 1) * C), so attention over them is attention with
+// G * H heads, and group parameters are stacked: weight [G, out, in], bias / gain [G, C].
+// Expert outputs are [..., K * F], alpha [..., K]. Kernels: kernels/moe.cl and the GEMM.
+#pragma once
+#include <vector>
+
+#include "core/autograd.hpp"
+#include "core/layer_norm.hpp"
+#include "core/noise.hpp"
+
+namespace momp {
+
+/// Per-group Linear: y[..., g, :] = x_g w[g]^T + b[g], w [G, out, in], b [G, out] (or null).
+/// shared_input: x is [..., in] and every group reads it (A stride 0: one plain GEMM over the
+/// stacked [G * out, in] weight); otherwise x is [..., G * in]. y is [..., G * out].
+Var grouped_linear(Tape& tape, const Var& x, const Var& w, const Var* bias, bool shared_input);
+
+/// Layer norm of each group's C features (x [..., G * C]), then the group's own gain and bias
+/// (gain, bias [G, C]): the normalisation without affine (core/layer_norm.hpp with unit gain)
+/// followed by a grouped affine op, both in one closure.
+Var grouped_layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias,
+                       float eps = kLayerNormEps);
+
+/// y[r, :] = sum_k alpha[r, k] ye[r, k, :]: ye [..., K * F], alpha [..., K], y [..., F].
+/// Backward: dye_k = alpha_k dy, dalpha_k = <ye_k, dy>.
+Var moe_blend(Tape& tape, const Var& ye, const Var& alpha, size_t frame_size);
+
+/// y[r, :] = ye[r, choice[r], :] (hard selection; choice int32 [rows]). Backward:
+/// dye_k = M_k dy with M the one-hot of choice; no gradient to anything else.
+Var moe_select(Tape& tape, const Var& ye, const Tensor& choice, size_t frame_size);
+
+/// Per-frame expert: a draw from (1 - eps) alpha + eps / K with element r of the Philox stream
+/// `key` (argmax false), or the first largest alpha (argmax true). alpha [..., K]; returns
+/// int32 with alpha's shape minus the last dimension. Not differentiable.
+Tensor choose_expert(const Tensor& alpha, float eps, bool argmax, const RngKey& key);
+
+/// logits with the experts whose masked[k] != 0 set to -1e30 (softmax gives them exactly 0).
+/// masked: int32 [K]. Gradient: dy where not masked, 0 where masked.
+Var mask_logits(Tape& tape, const Var& logits, const Tensor& masked);
+
+/// Balance and variance losses on alpha [B, T, K] over the valid frames t < lengths[b]
+/// (SPEC 5.6). Recommended: L_B = (1/K) sum_k (mean_u alpha_u^k - 1/K)^2,
+/// L_V = -(1/N) sum_u var_k(alpha_u^k) (population variance). literal: eq. 9 and 10 as
+/// printed, L_B = sum_u (1/K) sum_k (alpha_u^k - 1/K)^2, L_V = -sum_u var_k(alpha_u^k), which
+/// cancel exactly. Returns [2] = (L_B, L_V).
+Var alpha_losses(Tape& tape, const Var& alpha, const Tensor& lengths, bool literal = false);
+
+}  // namespace momp

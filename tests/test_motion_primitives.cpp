@@ -1,0 +1,521 @@
+// Mixture of motion primitives (issue 6, docs/moe.md): the batched-expert ops against host
+// references and finite differences, expert choice replayed on the host Philox, the balance
+// and variance losses (and the literal eq. 9/10 cancellation), SPEC 5.8's parameter count,
+// grouped experts equal to separate ones, F-/G-step gradient isolation and the KV cache.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <functional>
+
+#include "core/ag_moe.hpp"
+#include "core/ag_ops.hpp"
+#include "core/opcase.hpp"
+#include "core/rng.hpp"
+#include "layers/motion_primitives.hpp"
+#include "tests/opcase_test.hpp"
+#include "tests/test_device.hpp"
+
+using namespace momp;
+using momp::test::test_device;
+
+MOMP_OPCASE_TEST("moe")
+
+namespace {
+
+using LossFn = std::function<Var(Tape&, const std::vector<Var>&)>;
+
+// Central differences of the float device loss at every `stride`-th coordinate of each input
+// against the tape's backward. Inputs are host values with shapes.
+void fd_check(const std::vector<Shape>& shapes, std::vector<std::vector<float>> values, const LossFn& f,
+              float eps, double rtol, double atol, size_t stride = 1) {
+  Device& d = test_device();
+  std::vector<Var> vars;
+  for (size_t i = 0; i < shapes.size(); ++i) vars.push_back(Var::with_grad(Tensor::from_host(d, shapes[i], values[i])));
+  Tape tape(d);
+  tape.set_training(false);
+  Var loss = f(tape, vars);
+  tape.backward(loss);
+  auto eval = [&] {
+    Tape t(d);
+    t.set_training(false);
+    t.set_recording(false);
+    std::vector<Var> cs;
+    for (size_t i = 0; i < shapes.size(); ++i) cs.push_back(Var::constant(Tensor::from_host(d, shapes[i], values[i])));
+    return (double)f(t, cs).value().to_host()[0];
+  };
+  for (size_t i = 0; i < shapes.size(); ++i) {
+    std::vector<float> g = vars[i].grad().defined() ? vars[i].grad().to_host()
+                                                    : std::vector<float>(values[i].size(), 0.0f);
+    for (size_t j = 0; j < values[i].size(); j += stride) {
+      float orig = values[i][j];
+      values[i][j] = orig + eps;
+      double up = eval();
+      values[i][j] = orig - eps;
+      double down = eval();
+      values[i][j] = orig;
+      double numeric = (up - down) / (2.0 * eps);
+      INFO("input " << i << " element " << j << ": analytic " << g[j] << ", numeric " << numeric);
+      CHECK(std::fabs(numeric - g[j]) <= rtol * std::fabs(numeric) + atol);
+    }
+  }
+}
+
+Var weighted(Tape& tape, const Var& y, const std::vector<float>& w) {
+  return sum_all(tape, mul(tape, y, Var::constant(Tensor::from_host(tape.device(), y.shape(), w))));
+}
+
+std::vector<float> softmax_rows(std::vector<float> x, size_t K) {
+  for (size_t r = 0; r < x.size() / K; ++r) {
+    double m = -1e30, s = 0;
+    for (size_t k = 0; k < K; ++k) m = std::max(m, (double)x[r * K + k]);
+    for (size_t k = 0; k < K; ++k) s += std::exp(x[r * K + k] - m);
+    for (size_t k = 0; k < K; ++k) x[r * K + k] = (float)(std::exp(x[r * K + k] - m) / s);
+  }
+  return x;
+}
+
+std::string mixture_yaml(size_t K, size_t d_r, size_t h, size_t layers, size_t heads, size_t ff,
+                         bool pe = false, const std::string& extra = "") {
+  std::string net = "    hidden_size: " + std::to_string(h) + "\n    num_layers: " + std::to_string(layers) +
+                    "\n    num_heads: " + std::to_string(heads) + "\n    ff_size: " + std::to_string(ff) +
+                    "\n    positional_encoding: " + (pe ? "true" : "false") + "\n";
+  return "mixture:\n  type: motion_primitives\n  num_experts: " + std::to_string(K) +
+         "\n  input_size: " + std::to_string(d_r) + "\n" + extra + "  expert:\n" + net + "  gating:\n" + net;
+}
+
+struct Mixture {
+  ParamGroup experts{"main"}, gating{"gating"};
+  std::unique_ptr<MotionPrimitives> layer;
+  Mixture(const std::string& yaml, size_t frame = 151, uint64_t seed = 5) {
+    auto root = ConfigNode::load_string(yaml, "moe.yaml");
+    LayerBuild build{&experts, 0, 0, frame};
+    layer = std::make_unique<MotionPrimitives>(MotionPrimitives::Options::from_yaml(root.section("mixture")),
+                                               build, "moe", &gating);
+    experts.finalize(test_device(), seed);
+    gating.finalize(test_device(), seed + 1);
+  }
+};
+
+}  // namespace
+
+TEST_CASE("grouped_linear matches per-group host Linears and finite differences", "[moe]") {
+  Device& d = test_device();
+  const size_t G = 3, rows = 7, in = 5, out = 4;
+  HostRng rng(3);
+  auto w = rng.uniform_vector(G * out * in), b = rng.uniform_vector(G * out);
+  for (bool shared : {true, false}) {
+    INFO("shared input " << shared);
+    const size_t xc = shared ? in : G * in;
+    auto x = rng.uniform_vector(rows * xc);
+    Tape tape(d);
+    Var wv = Var::constant(Tensor::from_host(d, {G, out, in}, w)), bv = Var::constant(Tensor::from_host(d, {G, out}, b));
+    auto y = grouped_linear(tape, Var::constant(Tensor::from_host(d, {rows, xc}, x)), wv, &bv, shared).value().to_host();
+    std::vector<double> ref(rows * G * out);
+    for (size_t r = 0; r < rows; ++r)
+      for (size_t g = 0; g < G; ++g)
+        for (size_t o = 0; o < out; ++o) {
+          double s = b[g * out + o];
+          for (size_t i = 0; i < in; ++i)
+            s += (double)w[(g * out + o) * in + i] * x[r * xc + (shared ? 0 : g * in) + i];
+          ref[(r * G + g) * out + o] = s;
+        }
+    CloseReport rep = require_close(y, ref, 1e-5, 1e-5);  // float sums of 5 products
+    INFO(rep.message);
+    CHECK(rep.ok);
+    auto wl = rng.uniform_vector(rows * G * out);
+    fd_check({{rows, xc}, {G, out, in}, {G, out}}, {x, w, b},
+             [&](Tape& t, const std::vector<Var>& v) { return weighted(t, grouped_linear(t, v[0], v[1], &v[2], shared), wl); },
+             1e-2f, 1e-2, 2e-3);  // bilinear: central differences exact up to float rounding
+  }
+}
+
+TEST_CASE("grouped_layer_norm normalises each group with its own gain and bias", "[moe]") {
+  Device& d = test_device();
+  const size_t G = 3, rows = 5, C = 6;
+  HostRng rng(4);
+  auto x = rng.uniform_vector(rows * G * C, -2, 2), g = rng.uniform_vector(G * C, 0.5, 1.5),
+       b = rng.uniform_vector(G * C);
+  Tape tape(d);
+  auto y = grouped_layer_norm(tape, Var::constant(Tensor::from_host(d, {rows, G * C}, x)),
+                              Var::constant(Tensor::from_host(d, {G, C}, g)),
+                              Var::constant(Tensor::from_host(d, {G, C}, b)))
+               .value().to_host();
+  std::vector<double> ref(x.size());
+  for (size_t r = 0; r < rows * G; ++r) {
+    double m = 0, v = 0;
+    for (size_t c = 0; c < C; ++c) m += x[r * C + c] / (double)C;
+    for (size_t c = 0; c < C; ++c) v += (x[r * C + c] - m) * (x[r * C + c] - m) / (double)C;
+    for (size_t c = 0; c < C; ++c) {
+      size_t j = (r % G) * C + c;
+      ref[r * C + c] = (x[r * C + c] - m) / std::sqrt(v + kLayerNormEps) * g[j] + b[j];
+    }
+  }
+  CloseReport rep = require_close(y, ref, 1e-4, 1e-5);
+  INFO(rep.message);
+  CHECK(rep.ok);
+  auto wl = rng.uniform_vector(x.size());
+  fd_check({{rows, G * C}, {G, C}, {G, C}}, {x, g, b},
+           [&](Tape& t, const std::vector<Var>& v) { return weighted(t, grouped_layer_norm(t, v[0], v[1], v[2]), wl); },
+           1e-2f, 3e-2, 3e-3);  // eps 1e-2 on O(1) inputs: second-order error of the normalisation
+}
+
+TEST_CASE("moe_blend and moe_select: forward and backward against finite differences", "[moe]") {
+  Device& d = test_device();
+  const size_t B = 2, T = 3, K = 4, F = 5;
+  HostRng rng(5);
+  auto ye = rng.uniform_vector(B * T * K * F), alpha = softmax_rows(rng.uniform_vector(B * T * K, -2, 2), K);
+  auto wl = rng.uniform_vector(B * T * F);
+  std::vector<int32_t> choice = {0, 3, 1, 2, 2, 0};
+  Tensor ch = Tensor::from_host_i32(d, {B, T}, choice);
+  Tape tape(d);
+  Var yv = Var::constant(Tensor::from_host(d, {B, T, K * F}, ye));
+  auto blend = moe_blend(tape, yv, Var::constant(Tensor::from_host(d, {B, T, K}, alpha)), F).value().to_host();
+  auto sel = moe_select(tape, yv, ch, F).value().to_host();
+  for (size_t r = 0; r < B * T; ++r)
+    for (size_t f = 0; f < F; ++f) {
+      double s = 0;
+      for (size_t k = 0; k < K; ++k) s += (double)alpha[r * K + k] * ye[(r * K + k) * F + f];
+      CHECK(blend[r * F + f] == Approx(s).margin(1e-6));
+      CHECK(sel[r * F + f] == ye[(r * K + (size_t)choice[r]) * F + f]);
+    }
+  fd_check({{B, T, K * F}, {B, T, K}}, {ye, alpha},
+           [&](Tape& t, const std::vector<Var>& v) { return weighted(t, moe_blend(t, v[0], v[1], F), wl); },
+           1e-2f, 1e-2, 1e-3);
+  fd_check({{B, T, K * F}}, {ye},
+           [&](Tape& t, const std::vector<Var>& v) { return weighted(t, moe_select(t, v[0], ch, F), wl); },
+           1e-2f, 1e-2, 1e-3);
+}
+
+TEST_CASE("choose_expert replays the host Philox draw and argmax takes the first largest", "[moe]") {
+  Device& d = test_device();
+  const size_t rows = 333, K = 5;
+  HostRng rng(6);
+  auto alpha = softmax_rows(rng.uniform_vector(rows * K, -2, 2), K);
+  Tensor a = Tensor::from_host(d, {rows, K}, alpha);
+  RngKey key{11, 7, 3};
+  for (float eps : {0.0f, 0.25f, 1.0f}) {
+    auto c = choose_expert(a, eps, false, key).to_host_i32();
+    for (size_t r = 0; r < rows; ++r) {
+      float total = 0, acc = 0;
+      for (size_t k = 0; k < K; ++k) total += (1.0f - eps) * alpha[r * K + k] + eps / (float)K;
+      float target = uniform_from_bits(random_at(key.seed, key.step, key.op, (uint32_t)r)) * total;
+      int pick = (int)K - 1;
+      for (size_t k = 0; k < K; ++k) {
+        acc += (1.0f - eps) * alpha[r * K + k] + eps / (float)K;
+        if (acc >= target) {
+          pick = (int)k;
+          break;
+        }
+      }
+      REQUIRE(c[r] == pick);
+    }
+  }
+  auto am = choose_expert(a, 0.0f, true, key).to_host_i32();
+  for (size_t r = 0; r < rows; ++r)
+    for (size_t k = 0; k < K; ++k) CHECK(alpha[r * K + k] <= alpha[r * K + (size_t)am[r]]);
+  // The frequencies follow (1 - eps) alpha + eps / K over many draws of one distribution.
+  const size_t n = 20000;
+  std::vector<float> one(n * K);
+  for (size_t r = 0; r < n; ++r)
+    for (size_t k = 0; k < K; ++k) one[r * K + k] = alpha[k];
+  auto c = choose_expert(Tensor::from_host(d, {n, K}, one), 0.5f, false, key).to_host_i32();
+  std::vector<double> freq(K, 0);
+  for (int v : c) freq[(size_t)v] += 1.0 / n;
+  for (size_t k = 0; k < K; ++k) CHECK(freq[k] == Approx(0.5 * alpha[k] + 0.1).margin(0.015));  // ~4 sigma
+}
+
+TEST_CASE("balance and variance losses: values, literal eq. 9 + 10 = 0, gradients", "[moe]") {
+  Device& d = test_device();
+  const size_t B = 3, T = 4, K = 6;
+  HostRng rng(7);
+  auto alpha = softmax_rows(rng.uniform_vector(B * T * K, -3, 3), K);
+  std::vector<int32_t> len = {4, 2, 3};
+  Tensor lengths = Tensor::from_host_i32(d, {B}, len);
+  double n = 0, lb_lit = 0, lv_lit = 0;
+  std::vector<double> mean(K, 0);
+  for (size_t b = 0; b < B; ++b)
+    for (size_t t = 0; t < (size_t)len[b]; ++t) {
+      const float* a = &alpha[(b * T + t) * K];
+      double m = 0, var = 0, dev = 0;
+      for (size_t k = 0; k < K; ++k) m += a[k] / (double)K;
+      for (size_t k = 0; k < K; ++k) {
+        var += (a[k] - m) * (a[k] - m) / K;
+        dev += (a[k] - 1.0 / K) * (a[k] - 1.0 / K) / K;
+        mean[k] += a[k];
+      }
+      lb_lit += dev, lv_lit -= var, n += 1;
+    }
+  double lb = 0;
+  for (size_t k = 0; k < K; ++k) lb += (mean[k] / n - 1.0 / K) * (mean[k] / n - 1.0 / K) / K;
+  Tape tape(d);
+  Var av = Var::constant(Tensor::from_host(d, {B, T, K}, alpha));
+  auto rec = alpha_losses(tape, av, lengths, false).value().to_host();
+  auto lit = alpha_losses(tape, av, lengths, true).value().to_host();
+  CHECK(rec[0] == Approx(lb).epsilon(1e-4));
+  CHECK(rec[1] == Approx(lv_lit / n).epsilon(1e-4));
+  CHECK(lit[0] == Approx(lb_lit).epsilon(1e-4));
+  CHECK(lit[1] == Approx(lv_lit).epsilon(1e-4));
+  // SPEC 5.6 / 7: as printed, eq. 9 is sum_u var_k(alpha_u) exactly, so L_B + L_V = 0 to float
+  // rounding (a few ulps of the sum), for any alpha on the simplex.
+  CHECK(std::fabs(lit[0] + lit[1]) <= 1e-6 * std::fabs(lit[0]) + 1e-7);
+  CHECK(lit[0] > 0.01f);  // not trivially zero
+  // Gradients (unconstrained alpha): w0 L_B + w1 L_V through slices.
+  for (bool literal : {false, true})
+    fd_check({{B, T, K}}, {alpha},
+             [&](Tape& t, const std::vector<Var>& v) {
+               Var l = alpha_losses(t, v[0], lengths, literal);
+               return add(t, scale(t, slice(t, l, 0, 0, 1), 0.7f), scale(t, slice(t, l, 0, 1, 2), 1.3f));
+             },
+             1e-2f, 1e-2, 1e-4);  // quadratic: central differences are exact up to rounding
+}
+
+TEST_CASE("SPEC 5.8: the mixture has 3.593M expert and 0.431M gating parameters", "[moe]") {
+  // Per network: input Linear d_r -> h, L layers of (2 LN + 4 attention Linears h -> h + FF
+  // h -> f -> h), a final LN and an output Linear h -> out.
+  auto net = [](size_t d_r, size_t h, size_t L, size_t f, size_t out) {
+    size_t ln = 2 * h, attn = 4 * (h * h + h), ff = h * f + f + f * h + h;
+    return (d_r * h + h) + L * (2 * ln + attn + ff) + ln + (h * out + out);
+  };
+  const size_t experts = 8 * net(256, 128, 2, 512, 151), gating = net(256, 128, 2, 512, 8);
+  CHECK(experts == 3593400);
+  CHECK(gating == 430728);
+  Mixture m(mixture_yaml(8, 256, 128, 2, 2, 512));
+  CHECK(m.experts.count() == experts);
+  CHECK(m.gating.count() == gating);
+  CHECK(m.layer->param_count() == experts + gating);
+  CHECK(describe_tree(*m.layer).find(std::to_string(experts + gating)) != std::string::npos);
+  // Stacked weights are Xavier per expert: bound sqrt(6 / (in + out)) of one [out, in] matrix.
+  auto values = m.experts.values().to_host();
+  for (const auto& p : m.experts.params())
+    if (p->name == "moe.experts.input_layer.weight") {
+      const double bound = std::sqrt(6.0 / (256 + 128));
+      double mx = 0;
+      for (size_t i = 0; i < shape_numel(p->shape); ++i) mx = std::max(mx, (double)std::fabs(values[p->offset + i]));
+      CHECK(mx <= bound);
+      CHECK(mx > 0.99 * bound);
+    }
+}
+
+TEST_CASE("the K batched experts equal K separate one-expert networks", "[moe]") {
+  Device& d = test_device();
+  const size_t K = 3, B = 2, T = 5, dr = 6, F = 7;
+  Mixture big(mixture_yaml(K, dr, 8, 2, 2, 12), F, 21);
+  HostRng rng(8);
+  Tensor r = Tensor::from_host(d, {B, T, dr}, rng.uniform_vector(B * T * dr));
+  Tensor lengths = Tensor::from_host_i32(d, {B}, {5, 3});
+  Tape tape(d);
+  tape.set_training(false);
+  auto all = big.layer->experts().forward(tape, Var::constant(r), lengths).value().to_host();
+  auto big_vals = big.experts.values().to_host();
+  for (size_t k = 0; k < K; ++k) {
+    Mixture one(mixture_yaml(1, dr, 8, 2, 2, 12), F, 99);
+    auto vals = one.experts.values().to_host();
+    for (size_t p = 0; p < one.experts.params().size(); ++p) {
+      const Param& dst = *one.experts.params()[p];
+      const Param& src = *big.experts.params()[p];
+      REQUIRE(src.name == dst.name);
+      size_t n = shape_numel(dst.shape);
+      for (size_t i = 0; i < n; ++i) vals[dst.offset + i] = big_vals[src.offset + k * n + i];
+    }
+    one.experts.values().copy_from_host(vals);
+    auto y = one.layer->experts().forward(tape, Var::constant(r), lengths).value().to_host();
+    std::vector<float> slice_k;
+    for (size_t row = 0; row < B * T; ++row)
+      for (size_t f = 0; f < F; ++f) slice_k.push_back(all[(row * K + k) * F + f]);
+    CloseReport rep = require_close(y, slice_k, 1e-5, 1e-5);  // same math, GEMM order may differ
+    INFO("expert " << k << ": " << rep.message);
+    CHECK(rep.ok);
+  }
+}
+
+TEST_CASE("a tiny mixture's gradients match finite differences (blend)", "[moe][grad]") {
+  Device& d = test_device();
+  const size_t K = 2, B = 2, T = 4, dr = 5, F = 3;
+  Mixture m(mixture_yaml(K, dr, 4, 1, 2, 6), F, 31);
+  HostRng rng(9);
+  Tensor r = Tensor::from_host(d, {B, T, dr}, rng.uniform_vector(B * T * dr));
+  Tensor lengths = Tensor::from_host_i32(d, {B}, {4, 3});
+  Tensor w = Tensor::from_host(d, {B, T, F}, rng.uniform_vector(B * T * F));
+  auto loss_of = [&](Tape& tape) {
+    MixtureOutput o = m.layer->run(tape, Var::constant(r), lengths, MixtureRun{});
+    MotionPrimitives::GateLosses gl = m.layer->gate_losses(tape, o.alpha, lengths);
+    return add(tape, sum_all(tape, mul(tape, o.y, Var::constant(w))), scale(tape, gl.weighted, 0.1f));
+  };
+  for (ParamGroup* g : {&m.experts, &m.gating}) {
+    Tape tape(d);
+    tape.set_training(false);
+    m.experts.zero_grad();
+    m.gating.zero_grad();
+    tape.backward(loss_of(tape));
+    auto grads = g->grads().to_host();
+    auto values = g->values().to_host();
+    Tape eval(d);
+    eval.set_training(false);
+    eval.set_recording(false);
+    size_t checked = 0;
+    for (size_t i = 0; i < g->size(); i += 7) {
+      if (grads[i] == 0.0f) continue;
+      float orig = values[i];
+      auto at = [&](float v) {
+        values[i] = v;
+        g->values().copy_from_host(values);
+        return (double)loss_of(eval).value().to_host()[0];
+      };
+      // eps 5e-4: with ff 6 and d 4, 2e-3 moved a ReLU across its kink on one coordinate (3%
+      // off); the O(1) float loss still resolves the difference to about 2e-4.
+      const float eps = 5e-4f;
+      double numeric = (at(orig + eps) - at(orig - eps)) / (2.0 * eps);
+      at(orig);
+      INFO(g->name() << " element " << i << ": analytic " << grads[i] << ", numeric " << numeric);
+      CHECK(std::fabs(numeric - grads[i]) <= 2e-2 * std::fabs(numeric) + 2e-3);
+      ++checked;
+    }
+    CHECK(checked > 10);
+  }
+}
+
+TEST_CASE("F step: frozen gating records nothing, experts get gradients only where sampled", "[moe]") {
+  Device& d = test_device();
+  const size_t K = 4, B = 2, T = 6, dr = 6, F = 5;
+  Mixture m(mixture_yaml(K, dr, 8, 1, 2, 8), F, 41);
+  HostRng rng(10);
+  Var r = Var::with_grad(Tensor::from_host(d, {B, T, dr}, rng.uniform_vector(B * T * dr)));  // translation output
+  Tensor lengths = Tensor::from_host_i32(d, {B}, {6, 4});
+  m.gating.set_requires_grad(false);
+  m.experts.zero_grad();
+  m.gating.zero_grad();
+  Tape tape(d);
+  tape.set_rng(1, 2);
+  MixtureOutput o = m.layer->run(tape, r, lengths, MixtureRun{MixtureMode::sample, 0.3f, {}});
+  CHECK_FALSE(o.alpha.requires_grad());
+  REQUIRE(o.choice.defined());
+  tape.backward(sum_all(tape, mul(tape, o.y, Var::constant(Tensor::from_host(d, {B, T, F}, rng.uniform_vector(B * T * F, 0.5, 1.0))))));
+  for (float g : m.gating.grads().to_host()) REQUIRE(g == 0.0f);
+  auto choice = o.choice.to_host_i32();
+  auto dye = o.experts.grad().to_host();
+  for (size_t row = 0; row < B * T; ++row)
+    for (size_t k = 0; k < K; ++k) {
+      double norm = 0;
+      for (size_t f = 0; f < F; ++f) norm += std::fabs(dye[(row * K + k) * F + f]);
+      INFO("frame " << row << " expert " << k << " chosen " << choice[row]);
+      if ((int)k == choice[row])
+        CHECK(norm > 0);
+      else
+        CHECK(norm == 0);
+    }
+  // Each expert's output bias gradient is the sum of dy over its frames only.
+  const Param* b_out = nullptr;
+  for (const auto& p : m.experts.params())
+    if (p->name == "moe.experts.output_layer.bias") b_out = p.get();
+  REQUIRE(b_out);
+  auto grads = m.experts.grads().to_host();
+  for (size_t k = 0; k < K; ++k) {
+    bool used = false;
+    for (int c : choice) used |= c == (int)k;
+    double norm = 0;
+    for (size_t f = 0; f < F; ++f) norm += std::fabs(grads[b_out->offset + k * F + f]);
+    CHECK((norm > 0) == used);
+  }
+  CHECK(r.grad().defined());  // the translation network gets gradients through the experts
+}
+
+TEST_CASE("G step: experts and translation frozen, only the gating network gets gradients", "[moe]") {
+  Device& d = test_device();
+  const size_t K = 3, B = 2, T = 5, dr = 6, F = 4;
+  Mixture m(mixture_yaml(K, dr, 8, 1, 2, 8), F, 51);
+  HostRng rng(11);
+  Var r = Var::constant(Tensor::from_host(d, {B, T, dr}, rng.uniform_vector(B * T * dr)));
+  Tensor lengths = Tensor::from_host_i32(d, {B}, {5, 2});
+  m.experts.set_requires_grad(false);
+  m.experts.zero_grad();
+  m.gating.zero_grad();
+  Tape tape(d);
+  MixtureOutput o = m.layer->run(tape, r, lengths, MixtureRun{});
+  CHECK_FALSE(o.experts.requires_grad());
+  CHECK(o.alpha.requires_grad());
+  Var loss = add(tape, sum_all(tape, mul(tape, o.y, o.y)), m.layer->gate_losses(tape, o.alpha, lengths).weighted);
+  tape.backward(loss);
+  for (float g : m.experts.grads().to_host()) REQUIRE(g == 0.0f);
+  double norm = 0;
+  for (float g : m.gating.grads().to_host()) norm += std::fabs(g);
+  CHECK(norm > 0);
+}
+
+TEST_CASE("KV-cached steps equal full-prefix recomputation", "[moe]") {
+  Device& d = test_device();
+  const size_t K = 3, B = 2, T = 6, dr = 6, F = 5;
+  for (bool pe : {false, true}) {
+    INFO("positional_encoding " << pe);
+    Mixture m(mixture_yaml(K, dr, 8, 2, 2, 12, pe), F, 61);
+    HostRng rng(12);
+    std::vector<float> r = rng.uniform_vector(B * T * dr);
+    Tape tape(d);
+    tape.set_training(false);
+    tape.set_recording(false);
+    MotionPrimitives::Cache cache = m.layer->start_cache(d, B, T);
+    for (size_t t = 0; t < T; ++t) {
+      std::vector<float> frame, prefix;
+      for (size_t b = 0; b < B; ++b) {
+        frame.insert(frame.end(), r.begin() + (b * T + t) * dr, r.begin() + (b * T + t + 1) * dr);
+        prefix.insert(prefix.end(), r.begin() + b * T * dr, r.begin() + (b * T + t + 1) * dr);
+      }
+      MixtureOutput s = m.layer->step(tape, Var::constant(Tensor::from_host(d, {B, 1, dr}, frame)), cache, MixtureRun{});
+      Tensor len = Tensor::from_host_i32(d, {B}, std::vector<int32_t>(B, (int32_t)(t + 1)));
+      MixtureOutput full = m.layer->run(tape, Var::constant(Tensor::from_host(d, {B, t + 1, dr}, prefix)), len, MixtureRun{});
+      auto last = [&](const Var& v, size_t C) {
+        auto all = v.value().to_host();
+        std::vector<float> out;
+        for (size_t b = 0; b < B; ++b) out.insert(out.end(), all.begin() + (b * (t + 1) + t) * C, all.begin() + (b * (t + 1) + t + 1) * C);
+        return out;
+      };
+      for (auto [name, sv, fv] : {std::tuple{"y", s.y.value().to_host(), last(full.y, F)},
+                                  std::tuple{"alpha", s.alpha.value().to_host(), last(full.alpha, K)},
+                                  std::tuple{"experts", s.experts.value().to_host(), last(full.experts, K * F)}}) {
+        CloseReport rep = require_close(sv, fv, 1e-5, 1e-5);
+        INFO("t " << t << " " << name << ": " << rep.message);
+        CHECK(rep.ok);
+      }
+    }
+    CHECK(cache.experts.length == T);
+  }
+}
+
+TEST_CASE("masked experts get alpha 0 and are never chosen; options are validated", "[moe]") {
+  Device& d = test_device();
+  const size_t K = 4, B = 2, T = 5, dr = 6, F = 3;
+  Mixture m(mixture_yaml(K, dr, 8, 1, 2, 8), F, 71);
+  HostRng rng(13);
+  Var r = Var::constant(Tensor::from_host(d, {B, T, dr}, rng.uniform_vector(B * T * dr)));
+  Tensor lengths = Tensor::from_host_i32(d, {B}, {5, 5});
+  Tape tape(d);
+  tape.set_recording(false);
+  for (MixtureMode mode : {MixtureMode::blend, MixtureMode::argmax, MixtureMode::sample}) {
+    MixtureOutput o = m.layer->run(tape, r, lengths, MixtureRun{mode, 0.0f, {1, 2}});
+    auto a = o.alpha.value().to_host();
+    for (size_t row = 0; row < B * T; ++row) {
+      CHECK(a[row * K + 1] == 0.0f);
+      CHECK(a[row * K + 2] == 0.0f);
+      CHECK(a[row * K + 0] + a[row * K + 3] == Approx(1.0f));
+    }
+    if (mode != MixtureMode::blend)
+      for (int c : o.choice.to_host_i32()) CHECK((c == 0 || c == 3));
+  }
+  auto parse = [](const std::string& extra, const std::string& net_extra = "") {
+    std::string y = mixture_yaml(4, 6, 8, 1, 2, 8, false, extra);
+    if (!net_extra.empty()) y += net_extra;
+    return MotionPrimitives::Options::from_yaml(ConfigNode::load_string(y, "m.yaml").section("mixture"));
+  };
+  CHECK(parse("  mode: sample\n  epsilon: 0.5\n").mode == MixtureMode::sample);
+  CHECK(parse("  masked_experts: [0, 3]\n").masked_experts.size() == 2);
+  CHECK_THROWS_AS(parse("  mode: soft\n"), ConfigError);
+  CHECK_THROWS_AS(parse("  bogus: 1\n"), ConfigError);
+  CHECK_THROWS_AS(parse("  masked_experts: [4]\n"), ConfigError);
+  CHECK_THROWS_AS(parse("  epsilon: 2\n"), ConfigError);
+  CHECK_THROWS_AS(parse("", "    bogus: 1\n"), ConfigError);  // inside gating:
+  ParamGroup g("main");
+  LayerBuild build{&g, 0, 0, 151};
+  auto root = ConfigNode::load_string(mixture_yaml(2, 6, 4, 1, 2, 8), "m.yaml");
+  auto layer = build_layer(root.section("mixture"), build, "moe");
+  CHECK(layer->type() == "motion_primitives");
+  CHECK(g.count() == layer->param_count());  // both networks in the build's group
+}
