@@ -3,11 +3,12 @@
 // kernels/gemm.cl; the host picks the variant (fast path by divisibility, general fallback).
 // Every function checks shapes (ShapeError naming them), enqueues and returns without waiting.
 //
-// A Linear y = x W + b (x [M, K], W [K, N]) and its backward are:
-//   gemm_bias(x, W, b, y, false, false);     // forward         (NN)
-//   gemm(dy, W, dx, false, true);            // dx = dy W^T     (NT)
-//   gemm(x, dy, dW, true, false);            // dW = x^T dy     (TN), beta = 1 to accumulate
+// A Linear with PyTorch's weight layout W [out, in] (core/ag_linear.cpp), x [rows, in]:
+//   gemm_bias(x, W, b, y, false, true);      // y = x W^T + b   (NT)
+//   gemm(dy, W, dx, false, false);           // dx = dy W       (NN)
+//   gemm(dy, x, dW, true, false);            // dW = dy^T x     (TN), beta = 1 to accumulate
 //   bias_grad(dy, db);                       // db = sum_rows dy
+// trans_b costs a transpose of B into scratch (B is the small weight here); see kernels/gemm.cl.
 #pragma once
 #include <cstddef>
 

@@ -16,6 +16,7 @@
 //          1: any M, N >= 1; the last block in each direction is shifted back inside the matrix
 //             (overlapping its neighbour) and stores only its own elements
 //   NARROW 1 when N < 16*NV (with EDGE): B is read with clamped scalar loads
+//   KC     0, or k-block size: a barrier after every KC steps keeps a work-group in step
 // op(B) is always B stored [K, N] (row stride ldb); the host transposes B for trans_b.
 // A GPU wants a different shape: float4 vectors, 16x16 work-groups and A/B tiles in __local
 // memory (coalesced loads); none of that helps PoCL, which is why it is not here.
@@ -39,6 +40,9 @@
 #ifndef NARROW
 #define NARROW 0
 #endif
+#ifndef KC
+#define KC 0
+#endif
 
 #define NR (16 * NV)
 
@@ -53,7 +57,12 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
                    const ulong bias_si) {
   const uint n0 = get_global_id(0) * NR;
   const uint m0 = get_global_id(1) * MR;
+#if KC
+  // Work-items past the matrix still reach every barrier; they compute nothing.
+  const bool active = n0 < N && m0 < M;
+#else
   if (n0 >= N || m0 >= M) return;
+#endif
   const uint z = get_global_id(2);
   const ulong zo = z / inner_count, zi = z % inner_count;
 
@@ -66,22 +75,26 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
   const uint me = m0, ne = n0;
 #endif
 
-  __global const float* A = AT(a) + zo * a_so + zi * a_si;
   __global const float* B = AT(b) + zo * b_so + zi * b_si + ne;
-
-  // Row offsets of A (clamped when M < MR, so every load stays inside the matrix).
-  ulong arow[MR];
+  // A starts at row `me`; aoff[r] is the offset of row me + r from there (clamped when M < MR,
+  // so every load stays inside the matrix): r * lda for TA 0, r for TA 1.
+#if TA
+  __global const float* A = AT(a) + zo * a_so + zi * a_si + me;
+#else
+  __global const float* A = AT(a) + zo * a_so + zi * a_si + (ulong)me * lda;
+#endif
+  ulong aoff[MR];
 #pragma unroll
   for (int r = 0; r < MR; ++r) {
 #if EDGE
-    const uint row = min(me + r, M - 1);
+    const ulong dr = min(me + r, M - 1) - me;
 #else
-    const uint row = me + r;
+    const ulong dr = r;
 #endif
 #if TA
-    arow[r] = row;
+    aoff[r] = dr;
 #else
-    arow[r] = (ulong)row * lda;
+    aoff[r] = dr * lda;
 #endif
   }
 #if NARROW
@@ -96,41 +109,69 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
 #pragma unroll
     for (int v = 0; v < NV; ++v) acc[r][v] = (float16)(0.0f);
 
-  // One k step: a row of B as NV float16, MR broadcasts of A, MR * NV vector FMAs.
+  // One k step: a row of B as NV float16 (B then moves to the next row), MR broadcasts of A
+  // (element (r, k) at A[aoff[r] + u] for TA 0, at A[aoff[r]] with A moved by lda per step for
+  // TA 1), MR * NV vector FMAs. Pointers are bumped rather than indexed so that every load is
+  // one addressing mode (base + register + constant), with no 64-bit multiply per step.
 #if NARROW
-#define LOAD_B(Bk, bv)                                               \
-  {                                                                  \
-    float tmp[NR];                                                   \
-    _Pragma("unroll") for (int j = 0; j < NR; ++j) tmp[j] = Bk[bcol[j]]; \
+#define LOAD_B(bv)                                                         \
+  {                                                                        \
+    float tmp[NR];                                                         \
+    _Pragma("unroll") for (int j = 0; j < NR; ++j) tmp[j] = B[bcol[j]];    \
     _Pragma("unroll") for (int v = 0; v < NV; ++v) bv[v] = vload16(v, tmp); \
   }
 #else
-#define LOAD_B(Bk, bv) \
-  _Pragma("unroll") for (int v = 0; v < NV; ++v) bv[v] = vload16(v, Bk);
+#define LOAD_B(bv) _Pragma("unroll") for (int v = 0; v < NV; ++v) bv[v] = vload16(v, B);
 #endif
 #if TA
-#define A_AT(r, k) A[(ulong)(k) * lda + arow[r]]
+#define A_AT(r, u) A[aoff[r]]
+#define A_STEP() A += lda
 #else
-#define A_AT(r, k) A[arow[r] + (k)]
+#define A_AT(r, u) A[aoff[r] + (u)]
+#define A_STEP()
 #endif
-#define K_STEP(k)                                                                  \
-  {                                                                                \
-    __global const float* Bk = B + (ulong)(k) * ldb;                               \
-    float16 bv[NV];                                                                \
-    LOAD_B(Bk, bv)                                                                 \
-    _Pragma("unroll") for (int r = 0; r < MR; ++r) {                               \
-      const float av = A_AT(r, k);                                                 \
+#define K_STEP(u)                                                                        \
+  {                                                                                      \
+    float16 bv[NV];                                                                      \
+    LOAD_B(bv)                                                                           \
+    B += ldb;                                                                            \
+    _Pragma("unroll") for (int r = 0; r < MR; ++r) {                                     \
+      const float av = A_AT(r, u);                                                       \
       _Pragma("unroll") for (int v = 0; v < NV; ++v) acc[r][v] = fma((float16)(av), bv[v], acc[r][v]); \
-    }                                                                              \
+    }                                                                                    \
+    A_STEP();                                                                            \
   }
-  // Unrolled by hand (KU steps per iteration, then the remainder): `#pragma unroll KU` on a
-  // loop with a run-time trip count is not applied by PoCL's LLVM ("loop not unrolled").
-  uint k = 0;
-  for (; k + KU <= K; k += KU) {
-#pragma unroll
-    for (uint u = 0; u < KU; ++u) K_STEP(k + u)
+  // Steps [k0, k1), unrolled by hand (KU steps per iteration, then the remainder): `#pragma
+  // unroll KU` on a loop with a run-time trip count is not applied by PoCL's LLVM.
+#if TA
+#define A_BLOCK_STEP()
+#else
+#define A_BLOCK_STEP() A += KU
+#endif
+#define K_RANGE(k0, k1)                                          \
+  {                                                              \
+    uint k = (k0);                                               \
+    for (; k + KU <= (k1); k += KU) {                            \
+      _Pragma("unroll") for (uint u = 0; u < KU; ++u) K_STEP(u)  \
+      A_BLOCK_STEP();                                            \
+    }                                                            \
+    for (; k < (k1); ++k) {                                      \
+      K_STEP(0)                                                  \
+      if (!TA) A += 1;                                           \
+    }                                                            \
   }
-  for (; k < K; ++k) K_STEP(k)
+#if KC
+  // Blocks of KC steps with a barrier after each, so that all items of a work-group work on
+  // the same rows of B (and columns of A) at the same time and find them in cache.
+  for (uint kc = 0; kc < K; kc += KC) {
+    const uint kend = min(K, kc + KC);
+    if (active) K_RANGE(kc, kend)
+    barrier(CLK_GLOBAL_MEM_FENCE);
+  }
+  if (!active) return;
+#else
+  K_RANGE(0, K)
+#endif
 
   __global float* C = AT(c) + zo * c_so + zi * c_si;
   __global const float* bias = AT(bias) + zo * bias_so + zi * bias_si;

@@ -2,7 +2,7 @@
 // "gemm_batched" (3-D batches, a shared B, per-batch bias, attention-head strides) and
 // "bias_grad". Test scope: sizes on and around the 8 x 32 register block (1, 7, 31, 32, 33, 63,
 // 64, 65, 151 ...). Bench scope: the Linear layers of the paper's models at M = 2048 and 4096
-// rows (B*T frames), each as its forward (NN) and its two backward GEMMs (NT, TN); the GEMM peer
+// rows (B*T frames), each as its forward (NT) and its two backward GEMMs (NN, TN); the GEMM peer
 // is OpenBLAS cblas_sgemm on the same data (experiments/bench/openblas_peer.hpp).
 #include <algorithm>
 #include <cmath>
@@ -163,16 +163,17 @@ std::vector<std::unique_ptr<OpCase>> make_gemm(CaseScope scope) {
   }
   // The Linear layers (in -> out) of the models (SPEC 2.2, 5.4, 5.8): T2P translation d 256 with
   // FF 512 or 1024 and the CTC head, the experts and gating (d 128), PT's d 512, the 151-value
-  // pose frames. Each runs as y = x W (NN), dx = dy W^T (NT), dW = x^T dy (TN).
+  // pose frames. With PyTorch's weight layout W [out, in] (core/ag_linear.cpp) each runs as
+  // y = x W^T (NT), dx = dy W (NN), dW = dy^T x (TN, reducing over the rows).
   const std::vector<std::pair<size_t, size_t>> linears = {
       {151, 256}, {256, 256}, {256, 512}, {512, 256}, {256, 1024}, {1024, 256}, {256, 1089},
       {256, 128}, {128, 128}, {128, 512}, {512, 128}, {128, 151},  {151, 512},  {512, 512},
       {512, 151}};
   for (size_t rows : {4096, 2048})
     for (auto [in, out] : linears) {
-      cases.push_back(std::make_unique<GemmCase>(rows, out, in, false, false, 0.0f, false, true));
-      cases.push_back(std::make_unique<GemmCase>(rows, in, out, false, true, 0.0f, false, true));
-      cases.push_back(std::make_unique<GemmCase>(in, out, rows, true, false, 0.0f, false, true));
+      cases.push_back(std::make_unique<GemmCase>(rows, out, in, false, true, 0.0f, false, true));
+      cases.push_back(std::make_unique<GemmCase>(rows, in, out, false, false, 0.0f, false, true));
+      cases.push_back(std::make_unique<GemmCase>(out, in, rows, true, false, 0.0f, false, true));
     }
   return cases;
 }
