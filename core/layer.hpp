@@ -24,6 +24,7 @@ struct LayerBuild {
   size_t src_vocab = 0;    ///< source vocabulary incl. specials
   size_t gloss_vocab = 0;  ///< CTC vocabulary incl. blank
   size_t frame_size = 151; ///< joints + counter
+  ParamGroup* gating_group = nullptr;  ///< MOMP's gating network (own lr, frozen in F steps); null: group
 };
 
 class Layer {

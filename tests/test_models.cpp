@@ -8,6 +8,7 @@
 #include "core/opcase.hpp"
 #include "layers/progressive_transformer.hpp"
 #include "tests/test_device.hpp"
+#include "tests/test_support.hpp"
 
 using namespace momp;
 using momp::test::test_device;
@@ -102,4 +103,46 @@ TEST_CASE("a tiny PT's gradients match finite differences of its forward", "[mod
     ++checked;
   }
   CHECK(checked > 20);
+}
+
+namespace {
+// SPEC 5.8: the translation network is PT without its output Linear; the CTC head is
+// Linear(d -> G); each mixture network is input Linear, L layers, final LN, output Linear.
+size_t momp_formula(size_t v, size_t g, size_t d, size_t f, size_t k, size_t h, size_t layers, size_t hf) {
+  size_t translation = pt_formula(v, d, f, 2) - 151 * d;
+  auto net = [&](size_t out) {
+    return (d * h + h) + layers * (2 * 2 * h + 4 * (h * h + h) + 2 * h * hf + hf + h) + 2 * h + (h * out + out);
+  };
+  return translation + (d * g + g) + k * net(151) + net(k);
+}
+}  // namespace
+
+TEST_CASE("the paper's MOMP T2P config has the count SPEC 5.8's formula predicts (7.72M)", "[models]") {
+  auto root = ConfigNode::load_file(std::string(MOMP_SOURCE_DIR) + "/configs/momp_t2p.yaml");
+  ParamGroup main("main"), gating("gating");
+  LayerBuild build{&main, 2892, 1088, 151, &gating};
+  auto model = build_layer(root.section("model"), build, "");
+  const size_t expected = momp_formula(2892, 1088, 256, 512, 8, 128, 2, 512);
+  CHECK(expected == 7719808);
+  CHECK(model->param_count() == expected);
+  CHECK(main.count() + gating.count() == expected);
+  CHECK(gating.count() == 430728);  // SPEC 5.8: GN 0.431M
+}
+
+TEST_CASE("momp describe prints the total the formula gives for the real vocabularies", "[models][cli]") {
+  MOMP_REQUIRE_SHARED_DATA(shared);
+  std::string cmd = std::string(MOMP_BINARY) + " describe " + MOMP_SOURCE_DIR +
+                    "/configs/momp_t2p.yaml --set data.train=" + shared + "/phoenix14t/train 2>&1";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  REQUIRE(pipe);
+  std::string out;
+  char buf[4096];
+  while (size_t n = fread(buf, 1, sizeof buf, pipe)) out.append(buf, n);
+  CHECK(pclose(pipe) == 0);
+  INFO(out);
+  // The shared PHOENIX14T train split: 2888 words + 4 specials, 1086 cleaned glosses + 3.
+  CHECK(out.find("vocabularies: source 2892, gloss 1089") != std::string::npos);
+  const size_t expected = momp_formula(2892, 1089, 256, 512, 8, 128, 2, 512);
+  CHECK(out.find("total parameters") != std::string::npos);
+  CHECK(out.find(std::to_string(expected)) != std::string::npos);
 }

@@ -19,13 +19,14 @@ std::function<int()> setup_describe(CLI::App& sub) {
     for (const auto& s : *sets) root.apply_override(s);
     DataConfig data = DataConfig::from_config(root);
     RunVocabularies vocabs = load_run_vocabularies(data);
-    ParamGroup group("main");
-    LayerBuild build{&group, vocabs.source.size(), vocabs.gloss.size(), 151};
+    ParamGroup group("main"), gating("gating");
+    LayerBuild build{&group, vocabs.source.size(), vocabs.gloss.size(), 151, &gating};
     auto model = build_layer(root.section("model"), build, "");
     std::printf("config: %s\nvocabularies: source %zu, gloss %zu (%s)\n\n", config->c_str(),
                 vocabs.source.size(), vocabs.gloss.size(), vocabs.origin.c_str());
     std::printf("%-48s %12s  %s\n", "module (type)", "parameters", "options");
     std::printf("%s", describe_tree(*model).c_str());
+    std::printf("parameter groups: main %zu, gating %zu\n", group.count(), gating.count());
     return 0;
   };
 }
