@@ -1,6 +1,7 @@
 #include "layers/attention.hpp"
 
 #include "core/ag_attention.hpp"
+#include "core/basic_ops.hpp"
 
 namespace momp {
 
@@ -37,6 +38,46 @@ Var MultiHeadAttention::forward(Tape& tape, const Var& query, const Var& key_val
   Var k = k_->forward(tape, key_value);
   Var v = v_->forward(tape, key_value);
   return out_->forward(tape, attention(tape, q, k, v, masks));
+}
+
+KVCache MultiHeadAttention::empty_cache(Device& device, size_t batch, size_t max_len) const {
+  // Zeroed so no row ever holds pool garbage (the kernel reads only rows <= pos anyway).
+  return {Tensor::zeros(device, {batch, max_len, options_.dim}),
+          Tensor::zeros(device, {batch, max_len, options_.dim})};
+}
+
+KVCache MultiHeadAttention::project(Tape& tape, const Var& key_value) {
+  MOMP_CHECK(!tape.recording(), path() << ": cached attention is inference-only (tape records)");
+  return {k_->forward(tape, key_value).value(), v_->forward(tape, key_value).value()};
+}
+
+Var MultiHeadAttention::forward_cached(Tape& tape, const Var& x_new, const KVCache& cache, size_t pos) {
+  MOMP_CHECK(!tape.recording(), path() << ": cached attention is inference-only (tape records)");
+  const size_t tn = x_new.shape()[1];
+  MOMP_REQUIRE(cache.k.rank() == 3 && pos + tn <= cache.k.dim(1), ShapeError,
+               path() << ": positions " << pos << ".." << pos + tn << " exceed the cache of "
+                      << shape_str(cache.k.shape()));
+  Var q = q_->forward(tape, x_new);
+  // The new rows' keys and values go straight into their cache rows (one copy kernel each).
+  slice_backward(k_->forward(tape, x_new).value(), 1, pos, cache.k);
+  slice_backward(v_->forward(tape, x_new).value(), 1, pos, cache.v);
+  AttentionOptions masks;
+  masks.causal = true;       // query row i (position pos+i) sees cache rows 0..pos+i;
+  masks.query_offset = pos;  // rows beyond are never read
+  return attend(tape, q, cache, masks);
+}
+
+Var MultiHeadAttention::forward_over(Tape& tape, const Var& query, const KVCache& cache,
+                                     AttentionOptions masks) {
+  MOMP_CHECK(!tape.recording(), path() << ": cached attention is inference-only (tape records)");
+  return attend(tape, q_->forward(tape, query), cache, masks);
+}
+
+Var MultiHeadAttention::attend(Tape& tape, const Var& q, const KVCache& cache, AttentionOptions masks) {
+  masks.heads = options_.heads;
+  masks.dropout = options_.dropout;
+  masks.scale = 0.0f;
+  return out_->forward(tape, attention(tape, q, Var::constant(cache.k), Var::constant(cache.v), masks));
 }
 
 MOMP_REGISTER_LAYER("multi_head_attention", MultiHeadAttention);

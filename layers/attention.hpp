@@ -7,6 +7,12 @@
 
 namespace momp {
 
+/// Projected keys and values for cached (incremental) decoding, each [B, Tk, d] with heads
+/// interleaved as a Linear's output holds them (docs/decoding.md).
+struct KVCache {
+  Tensor k, v;
+};
+
 class MultiHeadAttention : public Layer {
  public:
   static constexpr const char* kSummary = "multi-head attention: q/k/v/out Linears around the fused kernel";
@@ -22,7 +28,21 @@ class MultiHeadAttention : public Layer {
   /// (its heads, scale and dropout are taken from this layer's options).
   Var forward(Tape& tape, const Var& query, const Var& key_value, AttentionOptions masks);
 
+  // Cached decoding (inference only: the tape must not record, since no gradient reaches a cache).
+  /// A self-attention cache of max_len positions: [B, max_len, d] keys and values, zeroed.
+  KVCache empty_cache(Device& device, size_t batch, size_t max_len) const;
+  /// Keys and values of key_value [B, S, d], computed once (cross-attention over the memory).
+  KVCache project(Tape& tape, const Var& key_value);
+  /// Causal self-attention of x_new [B, Tn, d] at positions pos .. pos+Tn-1: writes their keys
+  /// and values into rows pos.. of `cache` (device copies), then attends over rows
+  /// 0 .. pos+Tn-1. Equals rows pos.. of forward(prefix, prefix, causal).
+  Var forward_cached(Tape& tape, const Var& x_new, const KVCache& cache, size_t pos);
+  /// query [B, Tq, d] over precomputed keys/values (cross-attention); masks as forward().
+  Var forward_over(Tape& tape, const Var& query, const KVCache& cache, AttentionOptions masks);
+
  private:
+  /// The fused kernel and output Linear for already-projected queries over a cache.
+  Var attend(Tape& tape, const Var& q, const KVCache& cache, AttentionOptions masks);
   Options options_;
   Linear *q_ = nullptr, *k_ = nullptr, *v_ = nullptr, *out_ = nullptr;
 };

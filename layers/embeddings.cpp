@@ -43,23 +43,27 @@ PositionalEncoding::Options PositionalEncoding::Options::from_yaml(const ConfigN
 PositionalEncoding::PositionalEncoding(const Options& options, LayerBuild&, const std::string& path)
     : Layer(path), options_(options) {}
 
+void PositionalEncoding::prepare(Device& device) {
+  if (table_.defined()) return;
+  const size_t d = options_.dim;
+  // PT's table: pe[p, 2i] = sin(p * w_i), pe[p, 2i+1] = cos(p * w_i), w_i = 10000^(-2i/d).
+  std::vector<float> pe(options_.max_len * d);
+  for (size_t p = 0; p < options_.max_len; ++p)
+    for (size_t i = 0; i < d; i += 2) {
+      double w = std::exp(-(double)i * std::log(10000.0) / (double)d);
+      pe[p * d + i] = (float)std::sin((double)p * w);
+      if (i + 1 < d) pe[p * d + i + 1] = (float)std::cos((double)p * w);
+    }
+  table_ = Tensor::from_host(device, {options_.max_len, d}, pe);
+}
+
 Var PositionalEncoding::forward(Tape& tape, const Var& x, size_t offset) {
   MOMP_REQUIRE(x.value().rank() == 3 && x.shape()[2] == options_.dim, ShapeError,
                path() << ": input " << shape_str(x.shape()) << ", expected [B, T, " << options_.dim << "]");
   const size_t b = x.shape()[0], t = x.shape()[1], d = options_.dim;
   MOMP_REQUIRE(offset + t <= options_.max_len, ShapeError,
                path() << ": positions up to " << offset + t << " exceed max_len " << options_.max_len);
-  if (!table_.defined()) {
-    // PT's table: pe[p, 2i] = sin(p * w_i), pe[p, 2i+1] = cos(p * w_i), w_i = 10000^(-2i/d).
-    std::vector<float> pe(options_.max_len * d);
-    for (size_t p = 0; p < options_.max_len; ++p)
-      for (size_t i = 0; i < d; i += 2) {
-        double w = std::exp(-(double)i * std::log(10000.0) / (double)d);
-        pe[p * d + i] = (float)std::sin((double)p * w);
-        if (i + 1 < d) pe[p * d + i + 1] = (float)std::cos((double)p * w);
-      }
-    table_ = Tensor::from_host(tape.device(), {options_.max_len, d}, pe);
-  }
+  prepare(tape.device());
   // x + pe[offset : offset+T] is a bias add over rows of length T*d (broadcast over B).
   Tensor rows = table_.slice(offset, offset + t).view({t * d});
   Tensor y = Tensor::empty(tape.device(), x.shape());

@@ -40,6 +40,8 @@ class PositionalEncoding : public Layer {
   std::string describe() const override { return "max_len " + std::to_string(options_.max_len); }
   /// `offset` is the position of x's first row (KV-cache decoding feeds one row at a time).
   Var forward(Tape& tape, const Var& x, size_t offset = 0);
+  /// Builds the table now (one host upload), so a later decode loop does no host transfer.
+  void prepare(Device& device);
 
  private:
   Options options_;

@@ -52,6 +52,23 @@ Var TranslationNetwork::decode(Tape& tape, const ModelBatch& batch, const Var& m
   return decoder_->forward(tape, trg_embed_->forward(tape, frames), ctx);
 }
 
+namespace {
+TransformerDecoder& cached_decoder(SequenceLayer* decoder) {
+  auto* d = dynamic_cast<TransformerDecoder*>(decoder);
+  MOMP_CHECK(d, decoder->path() << ": decoder type " << decoder->type() << " has no cached step");
+  return *d;
+}
+}  // namespace
+
+DecoderCache TranslationNetwork::start_decoding(Tape& tape, const ModelBatch& batch, size_t max_len) {
+  Var memory = encode(tape, batch);
+  return cached_decoder(decoder_).start_cache(tape, memory, batch.src_lengths, max_len);
+}
+
+Var TranslationNetwork::decode_step(Tape& tape, const Var& frames, DecoderCache& cache, size_t pos) {
+  return cached_decoder(decoder_).step(tape, trg_embed_->forward(tape, frames), cache, pos);
+}
+
 ProgressiveTransformer::Options ProgressiveTransformer::Options::from_yaml(const ConfigNode& node) {
   node.check_keys({"type", "encoder", "decoder", "gaussian_noise", "noise_rate"});
   return Options{node};
@@ -68,6 +85,10 @@ ProgressiveTransformer::ProgressiveTransformer(const Options& options, LayerBuil
 Var ProgressiveTransformer::forward(Tape& tape, const ModelBatch& batch) {
   Var memory = translation_->encode(tape, batch);
   return output_->forward(tape, translation_->decode(tape, batch, memory));
+}
+
+Var ProgressiveTransformer::step(Tape& tape, const Var& frames, DecoderCache& cache, size_t pos) {
+  return output_->forward(tape, translation_->decode_step(tape, frames, cache, pos));
 }
 
 MOMP_REGISTER_LAYER("progressive_transformer", ProgressiveTransformer);

@@ -36,6 +36,10 @@ class TranslationNetwork : public Layer {
   Var encode(Tape& tape, const ModelBatch& batch);
   /// r = decoder(frame_embed(trg_input (+ noise when training)), memory): [B, T, d_dec].
   Var decode(Tape& tape, const ModelBatch& batch, const Var& memory);
+  /// Inference: encodes the batch's source and builds the decoder caches for max_len positions.
+  DecoderCache start_decoding(Tape& tape, const ModelBatch& batch, size_t max_len);
+  /// r for input frames [B, Tn, F] at positions pos.. (cached decode(), no noise): [B, Tn, d].
+  Var decode_step(Tape& tape, const Var& frames, DecoderCache& cache, size_t pos);
   size_t hidden_size() const { return options_.decoder.hidden_size; }
   const Options& options() const { return options_; }
 
@@ -59,6 +63,9 @@ class ProgressiveTransformer : public Layer {
   std::string type() const override { return "progressive_transformer"; }
   /// Predicted frames 1..T for inputs 0..T-1: [B, T, 151].
   Var forward(Tape& tape, const ModelBatch& batch);
+  /// Cached inference step: predicted frames for input frames [B, Tn, F] at positions pos..,
+  /// the caches from translation().start_decoding(): [B, Tn, F].
+  Var step(Tape& tape, const Var& frames, DecoderCache& cache, size_t pos);
   TranslationNetwork& translation() { return *translation_; }
 
  private:

@@ -32,6 +32,22 @@ Var DecoderLayer::forward(Tape& tape, const Var& x, const SeqContext& ctx) {
   return ff_->forward(tape, add(tape, dropout(tape, h2, options_.dropout), h1));
 }
 
+DecoderLayerCache DecoderLayer::start_cache(Tape& tape, const Var& memory, size_t max_len) {
+  return {self_attn_->empty_cache(tape.device(), memory.shape()[0], max_len), cross_attn_->project(tape, memory)};
+}
+
+Var DecoderLayer::step(Tape& tape, const Var& x, const DecoderLayerCache& cache, size_t pos,
+                       const Tensor& memory_lengths) {
+  AttentionOptions cross_masks;
+  cross_masks.key_lengths = memory_lengths;
+  // forward()'s sublayers; the self-attention lengths mask is not needed: causality hides the
+  // later positions, and every decoded position is a real query.
+  Var xn = self_norm_->forward(tape, x);
+  Var h1 = add(tape, x, dropout(tape, self_attn_->forward_cached(tape, xn, cache.self, pos), options_.dropout));
+  Var h2 = cross_attn_->forward_over(tape, cross_norm_->forward(tape, h1), cache.cross, cross_masks);
+  return ff_->forward(tape, add(tape, dropout(tape, h2, options_.dropout), h1));
+}
+
 TransformerDecoder::TransformerDecoder(const Options& options, LayerBuild& build, const std::string& path)
     : SequenceLayer(path), options_(options) {
   const TransformerOptions& o = options.t;
@@ -53,6 +69,25 @@ Var TransformerDecoder::forward(Tape& tape, const Var& x, const SeqContext& ctx)
   Var h = pe_ ? pe_->forward(tape, x) : x;
   h = dropout(tape, h, options_.t.embedding_dropout);
   for (DecoderLayer* layer : layers_) h = layer->forward(tape, h, ctx);
+  return final_norm_->forward(tape, h);
+}
+
+DecoderCache TransformerDecoder::start_cache(Tape& tape, const Var& memory, const Tensor& memory_lengths,
+                                             size_t max_len) {
+  MOMP_CHECK(!tape.recording(), path() << ": cached decoding is inference-only (tape records)");
+  DecoderCache cache;
+  cache.memory_lengths = memory_lengths;
+  cache.max_len = max_len;
+  for (DecoderLayer* layer : layers_) cache.layers.push_back(layer->start_cache(tape, memory, max_len));
+  if (pe_) pe_->prepare(tape.device());
+  return cache;
+}
+
+Var TransformerDecoder::step(Tape& tape, const Var& x_new, DecoderCache& cache, size_t pos) {
+  MOMP_CHECK(cache.layers.size() == layers_.size(), path() << ": cache built for another decoder");
+  Var h = pe_ ? pe_->forward(tape, x_new, pos) : x_new;
+  h = dropout(tape, h, options_.t.embedding_dropout);
+  for (size_t i = 0; i < layers_.size(); ++i) h = layers_[i]->step(tape, h, cache.layers[i], pos, cache.memory_lengths);
   return final_norm_->forward(tape, h);
 }
 

@@ -7,11 +7,28 @@
 
 namespace momp {
 
+/// Per-layer caches for incremental decoding (docs/decoding.md): self-attention keys/values
+/// [B, max_len, d], filled one position per step, and the cross-attention keys/values of the
+/// encoder memory [B, S, d], computed once per sentence batch.
+struct DecoderLayerCache {
+  KVCache self, cross;
+};
+struct DecoderCache {
+  std::vector<DecoderLayerCache> layers;
+  Tensor memory_lengths;  ///< int32 [B]: valid memory positions (cross-attention key mask)
+  size_t max_len = 0;     ///< decoder positions the self-attention caches hold
+};
+
 class DecoderLayer : public Layer {
  public:
   DecoderLayer(const TransformerOptions& o, LayerBuild& build, const std::string& path);
   std::string type() const override { return "decoder_layer"; }
   Var forward(Tape& tape, const Var& x, const SeqContext& ctx);
+  /// This layer's caches: empty self-attention rows, cross keys/values of memory.
+  DecoderLayerCache start_cache(Tape& tape, const Var& memory, size_t max_len);
+  /// forward() for x_new [B, Tn, d] at positions pos.., with the earlier positions in `cache`.
+  Var step(Tape& tape, const Var& x_new, const DecoderLayerCache& cache, size_t pos,
+           const Tensor& memory_lengths);
 
  private:
   TransformerOptions options_;
@@ -33,6 +50,14 @@ class TransformerDecoder : public SequenceLayer {
   /// x [B, T, hidden] embedded frames; ctx.lengths (frames), ctx.memory / memory_lengths.
   Var forward(Tape& tape, const Var& x, const SeqContext& ctx) override;
   const TransformerOptions& options() const { return options_.t; }
+
+  // Incremental decoding (inference only; the tape must not record).
+  /// Caches for max_len positions over `memory` [B, S, d] (and the PE table, so the decode
+  /// loop does no host transfer).
+  DecoderCache start_cache(Tape& tape, const Var& memory, const Tensor& memory_lengths, size_t max_len);
+  /// Rows pos .. pos+Tn-1 of forward() for the embedded frames x_new [B, Tn, hidden], given that
+  /// positions 0 .. pos-1 went through step() before: [B, Tn, hidden].
+  Var step(Tape& tape, const Var& x_new, DecoderCache& cache, size_t pos);
 
  private:
   Options options_;
