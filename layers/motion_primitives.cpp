@@ -1,5 +1,6 @@
 #include "layers/motion_primitives.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/ag_activation.hpp"
@@ -220,7 +221,10 @@ MotionPrimitives::Options MotionPrimitives::Options::from_yaml(const ConfigNode&
   for (int k : o.masked_experts)
     if (k < 0 || (size_t)k >= o.num_experts)
       node.fail("masked_experts", "expert " + std::to_string(k) + " is outside 0.." + std::to_string(o.num_experts - 1));
-  if (o.masked_experts.size() >= o.num_experts) node.fail("masked_experts", "at least one expert must stay active");
+  std::vector<bool> hit(o.num_experts, false);
+  for (int k : o.masked_experts) hit[(size_t)k] = true;
+  if (std::find(hit.begin(), hit.end(), false) == hit.end())
+    node.fail("masked_experts", "at least one expert must stay active");
   o.literal_eq9_eq10 = node.get<bool>("literal_eq9_eq10", o.literal_eq9_eq10);
   o.lambda_balance = node.get<float>("lambda_balance", o.lambda_balance);
   o.lambda_variance = node.get<float>("lambda_variance", o.lambda_variance);
@@ -248,15 +252,21 @@ std::string MotionPrimitives::describe() const {
 Var MotionPrimitives::gate(Tape& tape, const Var& logits, const MixtureRun& run) const {
   const size_t K = options_.num_experts;
   if (run.masked_experts.empty()) return softmax(tape, logits);
-  std::vector<int32_t> masked(K, 0);
-  for (int k : run.masked_experts) {
-    MOMP_REQUIRE(k >= 0 && (size_t)k < K, ConfigError,
-                 path() << ": masked expert " << k << " is outside 0.." << K - 1);
-    masked[(size_t)k] = 1;
+  if (run.masked_experts != mask_list_ || !mask_.defined()) {
+    // Uploaded once per distinct list, so a decode loop does no host transfer per step.
+    std::vector<int32_t> masked(K, 0);
+    for (int k : run.masked_experts) {
+      MOMP_REQUIRE(k >= 0 && (size_t)k < K, ConfigError,
+                   path() << ": masked expert " << k << " is outside 0.." << K - 1);
+      masked[(size_t)k] = 1;
+    }
+    size_t active = 0;
+    for (int32_t m : masked) active += m == 0;
+    MOMP_REQUIRE(active > 0, ConfigError, path() << ": masking every expert leaves nothing to blend");
+    mask_ = Tensor::from_host_i32(tape.device(), {K}, masked);
+    mask_list_ = run.masked_experts;
   }
-  MOMP_REQUIRE(run.masked_experts.size() < K || K == 0, ConfigError,
-               path() << ": masking every expert leaves nothing to blend");
-  return softmax(tape, mask_logits(tape, logits, Tensor::from_host_i32(tape.device(), {K}, masked)));
+  return softmax(tape, mask_logits(tape, logits, mask_));
 }
 
 MixtureOutput MotionPrimitives::combine(Tape& tape, const Var& ye, const Var& alpha, const MixtureRun& run) const {

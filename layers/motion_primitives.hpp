@@ -145,6 +145,8 @@ class MotionPrimitives : public SequenceLayer {
   ParamGroup* gating_group_;
   GroupedCausalNet* experts_ = nullptr;
   GroupedCausalNet* gating_ = nullptr;
+  mutable std::vector<int> mask_list_;  ///< the masked list mask_ was built for
+  mutable Tensor mask_;                 ///< int32 [K] on the device
 };
 
 }  // namespace momp

@@ -417,6 +417,21 @@ TEST_CASE("F step: frozen gating records nothing, experts get gradients only whe
     CHECK((norm > 0) == used);
   }
   CHECK(r.grad().defined());  // the translation network gets gradients through the experts
+
+  // Records nothing for the gating network: the tape holds the experts' closures and the
+  // selection's, no more.
+  Tape experts_only(d);
+  m.layer->experts().forward(experts_only, r, lengths);
+  Tape f_step(d);
+  f_step.set_rng(1, 2);
+  MixtureOutput again = m.layer->run(f_step, r, lengths, MixtureRun{MixtureMode::sample, 0.3f, {}});
+  CHECK(f_step.size() == experts_only.size() + 1);
+  // Same (seed, step): the same choice; another step draws again.
+  CHECK(again.choice.to_host_i32() == choice);
+  Tape other(d);
+  other.set_rng(1, 3);
+  other.set_recording(false);
+  CHECK(m.layer->run(other, r, lengths, MixtureRun{MixtureMode::sample, 0.3f, {}}).choice.to_host_i32() != choice);
 }
 
 TEST_CASE("G step: experts and translation frozen, only the gating network gets gradients", "[moe]") {
