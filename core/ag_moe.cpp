@@ -8,6 +8,9 @@ namespace momp {
 namespace {
 
 constexpr size_t kLocal = 64;
+constexpr size_t kPerItem = 16;  // elements per work-item of the elementwise kernels (moe.cl)
+
+size_t items(size_t n) { return (n + kPerItem - 1) / kPerItem; }
 
 size_t last_dim(const Var& v) { return v.shape().empty() ? 0 : v.shape().back(); }
 
@@ -111,7 +114,7 @@ Var grouped_layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bia
   Tensor y = Tensor::empty(d, x.shape());
   if (n)
     d.kernel("moe", "affine_forward")
-        .launch(n, kLocal, (unsigned)n, (unsigned)(G * C), xhat, gain.value(), bias.value(), y);
+        .launch(items(n), kLocal, (unsigned)n, (unsigned)(G * C), xhat, gain.value(), bias.value(), y);
 
   Var out = make_output(tape, y, {&x, &gain, &bias});
   if (out.requires_grad())
@@ -132,7 +135,7 @@ Var grouped_layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bia
         Tensor dxhat = Tensor::empty(dev, {rows * G, C});
         if (n)
           dev.kernel("moe", "affine_backward_x")
-              .launch(n, kLocal, (unsigned)n, (unsigned)(G * C), dy, gain.value(), 0.0f, dxhat);
+              .launch(items(n), kLocal, (unsigned)n, (unsigned)(G * C), dy, gain.value(), 0.0f, dxhat);
         LayerNormGrads g;
         g.dx = x.grad_target(g.beta_x).view({rows * G, C});
         layer_norm_backward(x.value().view({rows * G, C}), ones, mean, rstd, dxhat, g);
@@ -161,7 +164,7 @@ Var moe_blend(Tape& tape, const Var& ye, const Var& alpha, size_t F) {
   Tensor y = Tensor::empty(d, with_last(alpha.shape(), F));
   if (rows > 0 && F > 0)
     d.kernel("moe", "blend_forward")
-        .launch(rows * F, kLocal, (unsigned)rows, (unsigned)K, (unsigned)F, ye.value(), alpha.value(), y);
+        .launch(items(rows * F), kLocal, (unsigned)rows, (unsigned)K, (unsigned)F, ye.value(), alpha.value(), y);
   Var out = make_output(tape, y, {&ye, &alpha});
   if (out.requires_grad())
     tape.record([ye, alpha, out, rows, K, F] {
@@ -170,7 +173,7 @@ Var moe_blend(Tape& tape, const Var& ye, const Var& alpha, size_t F) {
       if (ye.requires_grad()) {
         Tensor dye = ye.grad_target(beta);
         dev.kernel("moe", "blend_backward_experts")
-            .launch(rows * K * F, kLocal, (unsigned)rows, (unsigned)K, (unsigned)F, alpha.value(),
+            .launch(items(rows * K * F), kLocal, (unsigned)rows, (unsigned)K, (unsigned)F, alpha.value(),
                     out.grad(), beta, dye);
       }
       if (alpha.requires_grad()) {
@@ -196,14 +199,14 @@ Var moe_select(Tape& tape, const Var& ye, const Tensor& choice, size_t F) {
   Device& d = tape.device();
   Tensor y = Tensor::empty(d, y_shape);
   d.kernel("moe", "select_forward")
-      .launch(rows * F, kLocal, (unsigned)rows, (unsigned)K, (unsigned)F, ye.value(), choice, y);
+      .launch(items(rows * F), kLocal, (unsigned)rows, (unsigned)K, (unsigned)F, ye.value(), choice, y);
   Var out = make_output(tape, y, {&ye});
   if (out.requires_grad())
     tape.record([ye, choice, out, rows, K, F] {
       float beta;
       Tensor dye = ye.grad_target(beta);
       out.value().device().kernel("moe", "select_backward")
-          .launch(rows * K * F, kLocal, (unsigned)rows, (unsigned)K, (unsigned)F, choice,
+          .launch(items(rows * K * F), kLocal, (unsigned)rows, (unsigned)K, (unsigned)F, choice,
                   out.grad(), beta, dye);
     });
   return out;
@@ -231,7 +234,7 @@ Var mask_logits(Tape& tape, const Var& logits, const Tensor& masked) {
   Tensor y = Tensor::empty(tape.device(), logits.shape());
   if (n)
     tape.device().kernel("moe", "mask_logits")
-        .launch(n, kLocal, (unsigned)n, (unsigned)K, logits.value(), masked, y);
+        .launch(items(n), kLocal, (unsigned)n, (unsigned)K, logits.value(), masked, y);
   Var out = make_output(tape, y, {&logits});
   if (out.requires_grad())
     tape.record([logits, out] {

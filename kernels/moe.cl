@@ -3,26 +3,41 @@
 // the per-frame expert choice (Philox sample or argmax), logit masking, and the balance and
 // variance losses on alpha. Expert outputs are [R, K, F] (row r = one frame), alpha [R, K].
 // Every reduction runs in a fixed order in one work-item: same bits on every run.
-// Tunables: none (the host launches fixed 1-D groups of 64).
+// Tunables: none (the host launches fixed 1-D groups of 64; PER_ITEM is mirrored in ag_moe.cpp).
 #include "common.h"
 #include "philox.h"
+
+// Elementwise kernels handle PER_ITEM consecutive elements per work-item (one per item made
+// PoCL's per-group overhead dominate: 36 ms for 3.9M elements with groups of 64).
+#define PER_ITEM 16
+#define FOR_ITEMS(i, n)                                                                    \
+  for (uint i = get_global_id(0) * PER_ITEM, i##_end = min(i + PER_ITEM, (uint)(n)); i < i##_end; ++i)
 
 // y[i] = x[i] * g[i % n_cols] + b[i % n_cols] (gain and bias over the flattened groups).
 __kernel void affine_forward(const uint n, const uint n_cols, CTENSOR(float, x), CTENSOR(float, g),
                              CTENSOR(float, b), TENSOR(float, y)) {
-  const uint i = get_global_id(0);
-  if (i >= n) return;
-  const uint c = i % n_cols;
-  AT(y)[i] = AT(x)[i] * AT(g)[c] + AT(b)[c];
+  const uint base = get_global_id(0) * PER_ITEM;
+  if (base >= n) return;
+  const uint end = min(base + PER_ITEM, n);
+  uint c = base % n_cols;  // one division per work-item, then a wrapping counter
+  for (uint i = base; i < end; ++i) {
+    AT(y)[i] = AT(x)[i] * AT(g)[c] + AT(b)[c];
+    if (++c == n_cols) c = 0;
+  }
 }
 
 // dx = beta * dx + dy * g.
 __kernel void affine_backward_x(const uint n, const uint n_cols, CTENSOR(float, dy),
                                 CTENSOR(float, g), const float beta, TENSOR(float, dx)) {
-  const uint i = get_global_id(0);
-  if (i >= n) return;
-  const float v = AT(dy)[i] * AT(g)[i % n_cols];
-  AT(dx)[i] = beta == 0.0f ? v : beta * AT(dx)[i] + v;
+  const uint base = get_global_id(0) * PER_ITEM;
+  if (base >= n) return;
+  const uint end = min(base + PER_ITEM, n);
+  uint c = base % n_cols;
+  for (uint i = base; i < end; ++i) {
+    const float v = AT(dy)[i] * AT(g)[c];
+    AT(dx)[i] = beta == 0.0f ? v : beta * AT(dx)[i] + v;
+    if (++c == n_cols) c = 0;
+  }
 }
 
 // dg[c] = beta * dg[c] + sum over rows (in order) of dy[r, c] * x[r, c].
@@ -35,26 +50,37 @@ __kernel void column_dot(const uint rows, const uint n_cols, CTENSOR(float, dy),
   AT(dg)[c] = beta == 0.0f ? s : beta * AT(dg)[c] + s;
 }
 
-// y[r, f] = sum_k alpha[r, k] * ye[r, k, f]; one work-item per (r, f).
+// y[r, f] = sum_k alpha[r, k] * ye[r, k, f] (element i = (r, f)).
 __kernel void blend_forward(const uint rows, const uint K, const uint F, CTENSOR(float, ye),
                             CTENSOR(float, alpha), TENSOR(float, y)) {
-  const uint i = get_global_id(0);
-  if (i >= rows * F) return;
-  const uint r = i / F, f = i % F;
-  float s = 0.0f;
-  for (uint k = 0; k < K; ++k) s += AT(alpha)[r * K + k] * AT(ye)[((ulong)r * K + k) * F + f];
-  AT(y)[i] = s;
+  const uint n = rows * F, base = get_global_id(0) * PER_ITEM;
+  if (base >= n) return;
+  const uint end = min(base + PER_ITEM, n);
+  uint r = base / F, f = base % F;  // one division per work-item, then wrapping counters
+  for (uint i = base; i < end; ++i) {
+    float s = 0.0f;
+    for (uint k = 0; k < K; ++k) s += AT(alpha)[r * K + k] * AT(ye)[((ulong)r * K + k) * F + f];
+    AT(y)[i] = s;
+    if (++f == F) f = 0, ++r;
+  }
 }
 
-// dye[r, k, f] = beta * dye + alpha[r, k] * dy[r, f]; one work-item per element of dye.
+// dye[r, k, f] = beta * dye + alpha[r, k] * dy[r, f] (element i of dye).
 __kernel void blend_backward_experts(const uint rows, const uint K, const uint F,
                                      CTENSOR(float, alpha), CTENSOR(float, dy), const float beta,
                                      TENSOR(float, dye)) {
-  const uint i = get_global_id(0);
-  if (i >= rows * K * F) return;
-  const uint f = i % F, rk = i / F;
-  const float v = AT(alpha)[rk] * AT(dy)[(rk / K) * F + f];
-  AT(dye)[i] = beta == 0.0f ? v : beta * AT(dye)[i] + v;
+  const uint n = rows * K * F, base = get_global_id(0) * PER_ITEM;
+  if (base >= n) return;
+  const uint end = min(base + PER_ITEM, n);
+  uint f = base % F, rk = base / F, r = rk / K, k = rk % K;
+  for (uint i = base; i < end; ++i) {
+    const float v = AT(alpha)[r * K + k] * AT(dy)[(ulong)r * F + f];
+    AT(dye)[i] = beta == 0.0f ? v : beta * AT(dye)[i] + v;
+    if (++f == F) {
+      f = 0;
+      if (++k == K) k = 0, ++r;
+    }
+  }
 }
 
 // dalpha[r, k] = beta * dalpha + <ye[r, k, :], dy[r, :]>; one work-item per (r, k).
@@ -71,20 +97,31 @@ __kernel void blend_backward_alpha(const uint rows, const uint K, const uint F, 
 // y[r, f] = ye[r, choice[r], f].
 __kernel void select_forward(const uint rows, const uint K, const uint F, CTENSOR(float, ye),
                              CTENSOR(int, choice), TENSOR(float, y)) {
-  const uint i = get_global_id(0);
-  if (i >= rows * F) return;
-  const uint r = i / F, f = i % F;
-  AT(y)[i] = AT(ye)[((ulong)r * K + (uint)AT(choice)[r]) * F + f];
+  const uint n = rows * F, base = get_global_id(0) * PER_ITEM;
+  if (base >= n) return;
+  const uint end = min(base + PER_ITEM, n);
+  uint r = base / F, f = base % F;
+  for (uint i = base; i < end; ++i) {
+    AT(y)[i] = AT(ye)[((ulong)r * K + (uint)AT(choice)[r]) * F + f];
+    if (++f == F) f = 0, ++r;
+  }
 }
 
 // dye[r, k, f] = beta * dye + (k == choice[r] ? dy[r, f] : 0).
 __kernel void select_backward(const uint rows, const uint K, const uint F, CTENSOR(int, choice),
                               CTENSOR(float, dy), const float beta, TENSOR(float, dye)) {
-  const uint i = get_global_id(0);
-  if (i >= rows * K * F) return;
-  const uint f = i % F, rk = i / F, r = rk / K, k = rk % K;
-  const float v = (uint)AT(choice)[r] == k ? AT(dy)[(ulong)r * F + f] : 0.0f;
-  AT(dye)[i] = beta == 0.0f ? v : beta * AT(dye)[i] + v;
+  const uint n = rows * K * F, base = get_global_id(0) * PER_ITEM;
+  if (base >= n) return;
+  const uint end = min(base + PER_ITEM, n);
+  uint f = base % F, rk = base / F, r = rk / K, k = rk % K;
+  for (uint i = base; i < end; ++i) {
+    const float v = (uint)AT(choice)[r] == k ? AT(dy)[(ulong)r * F + f] : 0.0f;
+    AT(dye)[i] = beta == 0.0f ? v : beta * AT(dye)[i] + v;
+    if (++f == F) {
+      f = 0;
+      if (++k == K) k = 0, ++r;
+    }
+  }
 }
 
 // choice[r] ~ (1 - eps) alpha[r] + eps / K from element r of the Philox stream (seed, step, op):
@@ -120,9 +157,9 @@ __kernel void choose_expert(const uint rows, const uint K, CTENSOR(float, alpha)
 // y = masked[i % K] ? -1e30 : x (the softmax of a masked logit is then exactly 0).
 __kernel void mask_logits(const uint n, const uint K, CTENSOR(float, x), CTENSOR(int, masked),
                           TENSOR(float, y)) {
-  const uint i = get_global_id(0);
-  if (i >= n) return;
-  AT(y)[i] = AT(masked)[i % K] ? -1e30f : AT(x)[i];
+  FOR_ITEMS(i, n) {
+    AT(y)[i] = AT(masked)[i % K] ? -1e30f : AT(x)[i];
+  }
 }
 
 // Balance and variance losses over the valid frames (t < lengths[b]) of alpha [B, T, K], one
