@@ -8,9 +8,11 @@ namespace momp {
 
 namespace {
 
-constexpr size_t kLocal = 8;      // fixed 1-D group: PoCL compiles once per local size
-constexpr size_t kKeyBlock = 8;   // KB: keys per online-softmax block (a multiple of 4)
-constexpr size_t kMaxHeadDim = 256;  // the dk/dv work-item holds 16 * dh floats privately
+// Fixed 1-D groups (PoCL compiles once per local size): small ones, so that causal rows of
+// unequal work spread over the threads.
+constexpr size_t kLocalRows = 8, kLocalTiles = 4;
+constexpr size_t kLanes = 16;        // query rows (keys) per tile work-item: LANES in the kernel
+constexpr size_t kMaxHeadDim = 256;  // a dk/dv tile holds 4 * 16 * dh floats privately
 
 struct Dims {
   size_t B = 0, Tq = 0, Tk = 0, H = 0, dh = 0;
@@ -52,16 +54,20 @@ Dims check_inputs(const char* op, const Tensor& q, const Tensor& k, const Tensor
 }
 
 size_t vector_width(size_t dh) {
-  for (size_t w : {16, 8, 4, 2}) if (dh % w == 0) return w;
+  for (size_t w : {16, 8, 4, 2})
+    if (dh % w == 0) return w;
   return 1;
 }
 
+// One program per (head size, heads, dropout on/off); the tunables are fixed (docs/attention.md).
 Kernel attention_kernel(Device& device, const char* name, const Dims& d, bool dropout) {
   KernelOptions o;
-  o.def("DH", (long)d.dh).def("VW", (long)vector_width(d.dh)).def("KB", (long)kKeyBlock);
-  o.def("DROPOUT", dropout ? 1L : 0L);
+  o.def("DH", (long)d.dh).def("HEADS", (long)d.H).def("VW", (long)vector_width(d.dh));
+  o.def("KB", 16L).def("KBQ", 8L).def("QB", 4L).def("DROPOUT", dropout ? 1L : 0L);
   return device.kernel("attention", name, o);
 }
+
+size_t tiles(size_t n) { return (n + kLanes - 1) / kLanes; }
 
 // g = beta * g; beta 0 writes zeros without reading g (which may be uninitialised).
 void scale_in_place(const Tensor& g, float beta) {
@@ -70,8 +76,59 @@ void scale_in_place(const Tensor& g, float beta) {
   else scale(g, beta, g);
 }
 
-// Length tensors, or a stand-in buffer (never read: the use_* flag is 0).
+// A tensor, or a stand-in buffer when it is undefined (then never read: its flag is 0).
 const Tensor& or_dummy(const Tensor& t, const Tensor& dummy) { return t.defined() ? t : dummy; }
+
+// The arguments every attention kernel starts with: sizes, masks and the dropout key.
+struct CommonArgs {
+  unsigned B, Tq, Tk, q_offset;
+  int causal;
+  float scale;
+  int use_klen;
+  Tensor klen;
+  int use_qlen;
+  Tensor qlen;
+  float p_drop, keep_scale;
+  uint64_t seed, step;
+  unsigned op;
+};
+
+CommonArgs common_args(const Dims& d, const AttentionOptions& opt, const AttentionDropout& drop,
+                       const Tensor& dummy) {
+  const bool dropout = drop.p > 0.0f;
+  return {(unsigned)d.B,
+          (unsigned)d.Tq,
+          (unsigned)d.Tk,
+          (unsigned)opt.query_offset,
+          opt.causal ? 1 : 0,
+          attention_scale(opt, d.dh),
+          opt.key_lengths.defined() ? 1 : 0,
+          or_dummy(opt.key_lengths, dummy),
+          opt.query_lengths.defined() ? 1 : 0,
+          or_dummy(opt.query_lengths, dummy),
+          drop.p,
+          dropout ? 1.0f / (1.0f - drop.p) : 1.0f,
+          drop.seed,
+          drop.step,
+          drop.op};
+}
+
+// Found by Kernel::launch through argument-dependent lookup (like the Tensor overload), so
+// each launch below lists only its own arguments after these.
+void set_kernel_arg(cl_kernel k, cl_uint& i, const CommonArgs& a) {
+  for (unsigned x : {a.B, a.Tq, a.Tk, a.q_offset}) momp::set_kernel_arg(k, i, x);
+  momp::set_kernel_arg(k, i, a.causal);
+  momp::set_kernel_arg(k, i, a.scale);
+  momp::set_kernel_arg(k, i, a.use_klen);
+  momp::set_kernel_arg(k, i, a.klen);
+  momp::set_kernel_arg(k, i, a.use_qlen);
+  momp::set_kernel_arg(k, i, a.qlen);
+  momp::set_kernel_arg(k, i, a.p_drop);
+  momp::set_kernel_arg(k, i, a.keep_scale);
+  momp::set_kernel_arg(k, i, a.seed);
+  momp::set_kernel_arg(k, i, a.step);
+  momp::set_kernel_arg(k, i, a.op);
+}
 
 }  // namespace
 
@@ -85,16 +142,15 @@ void attention_forward(const Tensor& q, const Tensor& k, const Tensor& v,
   const Dims d = check_inputs("attention_forward", q, k, v, opt, drop);
   check_shape("attention_forward", "out", out, q.shape());
   if (lse.defined()) check_shape("attention_forward", "lse", lse, {d.B, d.H, d.Tq});
-  const size_t rows = d.B * d.H * d.Tq;
-  if (rows == 0) return;
-  const bool dropout = drop.p > 0.0f;
-  Kernel kern = attention_kernel(q.device(), "attention_forward", d, dropout);
-  kern.launch(rows, kLocal, (unsigned)d.B, (unsigned)d.H, (unsigned)d.Tq, (unsigned)d.Tk,
-              (unsigned)opt.query_offset, opt.causal ? 1 : 0, attention_scale(opt, d.dh),
-              opt.key_lengths.defined() ? 1 : 0, or_dummy(opt.key_lengths, q),
-              opt.query_lengths.defined() ? 1 : 0, or_dummy(opt.query_lengths, q), drop.p,
-              dropout ? 1.0f / (1.0f - drop.p) : 1.0f, drop.seed, drop.step, drop.op, q, k, v,
-              out, lse.defined() ? 1 : 0, or_dummy(lse, out));
+  if (d.B * d.H * d.Tq == 0) return;
+  // Tiles of 16 query rows, or one row per work-item when there are too few rows to fill a
+  // tile (KV-cache decoding).
+  const bool by_rows = d.Tq < kLanes;
+  attention_kernel(q.device(), by_rows ? "attention_forward_rows" : "attention_forward", d,
+                   drop.p > 0.0f)
+      .launch(by_rows ? d.B * d.H * d.Tq : d.B * d.H * tiles(d.Tq),
+              by_rows ? kLocalRows : kLocalTiles, common_args(d, opt, drop, q), q, k, v, out,
+              lse.defined() ? 1 : 0, or_dummy(lse, out));
 }
 
 void attention_backward(const Tensor& q, const Tensor& k, const Tensor& v, const Tensor& out,
@@ -109,9 +165,8 @@ void attention_backward(const Tensor& q, const Tensor& k, const Tensor& v, const
   if (dq.defined()) check_shape(op, "dq", dq, q.shape());
   if (dk.defined()) check_shape(op, "dk", dk, k.shape());
   if (dv.defined()) check_shape(op, "dv", dv, v.shape());
-  const size_t rows = d.B * d.H * d.Tq;
   const bool want_kv = dk.defined() || dv.defined();
-  if (rows == 0 || (!dq.defined() && !want_kv)) {
+  if (d.B * d.H * d.Tq == 0 || (!dq.defined() && !want_kv)) {
     // No query rows: a wanted dk or dv is beta * itself (dq is empty).
     scale_in_place(dk, beta_k);
     scale_in_place(dv, beta_v);
@@ -119,24 +174,14 @@ void attention_backward(const Tensor& q, const Tensor& k, const Tensor& v, const
   }
   Device& device = q.device();
   const bool dropout = drop.p > 0.0f;
-  const float keep = dropout ? 1.0f / (1.0f - drop.p) : 1.0f;
-  const float sc = attention_scale(opt, d.dh);
-  const int use_klen = opt.key_lengths.defined() ? 1 : 0;
-  const int use_qlen = opt.query_lengths.defined() ? 1 : 0;
-  const Tensor& klen = or_dummy(opt.key_lengths, q);
-  const Tensor& qlen = or_dummy(opt.query_lengths, q);
+  const CommonArgs common = common_args(d, opt, drop, q);
   Tensor delta = Tensor::empty(device, {d.B, d.H, d.Tq});
   attention_kernel(device, "attention_backward_dq", d, dropout)
-      .launch(rows, kLocal, (unsigned)d.B, (unsigned)d.H, (unsigned)d.Tq, (unsigned)d.Tk,
-              (unsigned)opt.query_offset, opt.causal ? 1 : 0, sc, use_klen, klen, use_qlen, qlen,
-              drop.p, keep, drop.seed, drop.step, drop.op, q, k, v, out, dout, lse, delta,
+      .launch(d.B * d.H * tiles(d.Tq), kLocalTiles, common, q, k, v, out, dout, lse, delta,
               dq.defined() ? 1 : 0, beta_q, or_dummy(dq, delta));
   if (!want_kv || d.Tk == 0) return;
-  const size_t items = d.B * d.H * ((d.Tk + 3) / 4);
   attention_kernel(device, "attention_backward_dkdv", d, dropout)
-      .launch(items, kLocal, (unsigned)d.B, (unsigned)d.H, (unsigned)d.Tq, (unsigned)d.Tk,
-              (unsigned)opt.query_offset, opt.causal ? 1 : 0, sc, use_klen, klen, use_qlen, qlen,
-              drop.p, keep, drop.seed, drop.step, drop.op, q, k, v, dout, lse, delta,
+      .launch(d.B * d.H * tiles(d.Tk), kLocalTiles, common, q, k, v, dout, lse, delta,
               dk.defined() ? 1 : 0, beta_k, or_dummy(dk, delta), dv.defined() ? 1 : 0, beta_v,
               or_dummy(dv, delta));
 }
