@@ -97,6 +97,11 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
     aoff[r] = dr * lda;
 #endif
   }
+#if !TA
+  __global const float* ar[MR];
+#pragma unroll
+  for (int r = 0; r < MR; ++r) ar[r] = A + aoff[r];
+#endif
 #if NARROW
   uint bcol[NR];
 #pragma unroll
@@ -110,9 +115,11 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
     for (int v = 0; v < NV; ++v) acc[r][v] = (float16)(0.0f);
 
   // One k step: a row of B as NV float16 (B then moves to the next row), MR broadcasts of A
-  // (element (r, k) at A[aoff[r] + u] for TA 0, at A[aoff[r]] with A moved by lda per step for
-  // TA 1), MR * NV vector FMAs. Pointers are bumped rather than indexed so that every load is
-  // one addressing mode (base + register + constant), with no 64-bit multiply per step.
+  // (element (r, k) at ar[r][u] with the row pointers moved by KU per block for TA 0, at
+  // A[aoff[r]] with A moved by lda per step for TA 1), MR * NV vector FMAs. Pointers are
+  // bumped rather than indexed so that every load is one addressing mode (register +
+  // constant): 229 instructions per 128 FMAs at MR 8, NV 2, KU 8 (indexing gave 287, with an
+  // add per load; the first version an imul and an lea per load).
 #if NARROW
 #define LOAD_B(bv)                                                         \
   {                                                                        \
@@ -127,7 +134,7 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
 #define A_AT(r, u) A[aoff[r]]
 #define A_STEP() A += lda
 #else
-#define A_AT(r, u) A[aoff[r] + (u)]
+#define A_AT(r, u) ar[r][u]
 #define A_STEP()
 #endif
 #define K_STEP(u)                                                                        \
@@ -145,8 +152,10 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
   // unroll KU` on a loop with a run-time trip count is not applied by PoCL's LLVM.
 #if TA
 #define A_BLOCK_STEP()
+#define A_TAIL_STEP()
 #else
-#define A_BLOCK_STEP() A += KU
+#define A_TAIL_STEP() _Pragma("unroll") for (int r = 0; r < MR; ++r) ar[r] += 1
+#define A_BLOCK_STEP() _Pragma("unroll") for (int r = 0; r < MR; ++r) ar[r] += KU
 #endif
 #define K_RANGE(k0, k1)                                          \
   {                                                              \
@@ -157,7 +166,7 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
     }                                                            \
     for (; k < (k1); ++k) {                                      \
       K_STEP(0)                                                  \
-      if (!TA) A += 1;                                           \
+      A_TAIL_STEP();                                             \
     }                                                            \
   }
 #if KC
