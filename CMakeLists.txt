@@ -49,6 +49,9 @@ list(FILTER MOMP_EXPERIMENT_SOURCES EXCLUDE REGEX "experiments/cli/main\\.cpp$")
 add_library(momp_objects OBJECT ${MOMP_LAYER_SOURCES} ${MOMP_EXPERIMENT_SOURCES})
 target_link_libraries(momp_objects PUBLIC momp_core CLI11::CLI11)
 momp_target_defaults(momp_objects)
+# CLI11 is header-only and heavy; precompiling it keeps CI's two full builds short.
+target_precompile_headers(momp_objects PRIVATE <CLI/CLI.hpp> <nlohmann/json.hpp> <yaml-cpp/yaml.h>
+                          <vector> <string> <map> <memory> <functional>)
 
 add_executable(momp experiments/cli/main.cpp)
 target_link_libraries(momp PRIVATE momp_objects momp_core)

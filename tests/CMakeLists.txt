@@ -10,6 +10,9 @@ target_compile_definitions(momp_tests PRIVATE
   MOMP_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   MOMP_BINARY="$<TARGET_FILE:momp>")
 momp_target_defaults(momp_tests)
+target_precompile_headers(momp_tests PRIVATE <catch2/catch.hpp> <nlohmann/json.hpp> <vector> <string>)
+# main.cpp defines CATCH_CONFIG_MAIN before including Catch: it must not see the precompiled copy.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/main.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 add_dependencies(momp_tests momp)
 
 # One PoCL kernel cache for every build of the suite (release and sanitizer passes share it).
