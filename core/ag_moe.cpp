@@ -235,15 +235,8 @@ Var mask_logits(Tape& tape, const Var& logits, const Tensor& masked) {
   if (n)
     tape.device().kernel("moe", "mask_logits")
         .launch(items(n), kLocal, (unsigned)n, (unsigned)K, logits.value(), masked, y);
-  Var out = make_output(tape, y, {&logits});
-  if (out.requires_grad())
-    tape.record([logits, out] {
-      // The identity: the softmax after it already gives masked logits a zero gradient.
-      float beta;
-      Tensor dx = logits.grad_target(beta);
-      axpby(1.0f, out.grad(), beta, dx);
-    });
-  return out;
+  // The identity: the softmax after it already gives masked logits a zero gradient.
+  return make_identity_grad_output(tape, y, logits);
 }
 
 Var alpha_losses(Tape& tape, const Var& alpha, const Tensor& lengths, bool literal) {

@@ -27,14 +27,7 @@ Var add_feature_noise(Tape& tape, const Var& x, const Tensor& stds, float rate,
   if (rate == 0.0f) return x;
   Tensor y = Tensor::empty(tape.device(), x.shape());
   add_feature_noise(x.value(), stds, rate, zero_last_feature, key, y);
-  Var out = make_output(tape, y, {&x});
-  if (out.requires_grad())
-    tape.record([x, out] {
-      float beta;
-      Tensor g = x.grad_target(beta);
-      axpby(1.0f, out.grad(), beta, g);
-    });
-  return out;
+  return make_identity_grad_output(tape, y, x);
 }
 
 }  // namespace momp

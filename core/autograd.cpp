@@ -1,5 +1,7 @@
 #include "core/autograd.hpp"
 
+#include "core/basic_ops.hpp"
+
 namespace momp {
 
 Var Var::constant(Tensor value) {
@@ -58,6 +60,17 @@ void Tape::backward(const Var& loss) {
 
 Var make_output(Tape& tape, Tensor value, std::initializer_list<const Var*> inputs) {
   return tape.needs_grad(inputs) ? Var::with_grad(std::move(value)) : Var::constant(std::move(value));
+}
+
+Var make_identity_grad_output(Tape& tape, Tensor y, const Var& x) {
+  Var out = make_output(tape, std::move(y), {&x});
+  if (out.requires_grad())
+    tape.record([x, out] {
+      float beta;
+      Tensor g = x.grad_target(beta);
+      axpby(1.0f, out.grad(), beta, g);
+    });
+  return out;
 }
 
 }  // namespace momp

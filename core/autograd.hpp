@@ -95,4 +95,8 @@ class Tape {
 /// Output Var for an op: with a gradient when the tape records and any input needs one.
 Var make_output(Tape& tape, Tensor value, std::initializer_list<const Var*> inputs);
 
+/// Output y of an op whose gradient passes to x unchanged (adding a constant such as noise or
+/// a positional encoding, masking logits before a softmax): records dx += dy.
+Var make_identity_grad_output(Tape& tape, Tensor y, const Var& x);
+
 }  // namespace momp

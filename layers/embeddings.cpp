@@ -68,14 +68,7 @@ Var PositionalEncoding::forward(Tape& tape, const Var& x, size_t offset) {
   Tensor rows = table_.slice(offset, offset + t).view({t * d});
   Tensor y = Tensor::empty(tape.device(), x.shape());
   bias_add(x.value().view({b, t * d}), rows, y.view({b, t * d}));
-  Var out = make_output(tape, y, {&x});
-  if (out.requires_grad())
-    tape.record([x, out] {
-      float beta;
-      Tensor g = x.grad_target(beta);
-      axpby(1.0f, out.grad(), beta, g);  // the encoding is a constant: dx = dy
-    });
-  return out;
+  return make_identity_grad_output(tape, y, x);
 }
 
 MOMP_REGISTER_LAYER("token_embedding", TokenEmbedding);

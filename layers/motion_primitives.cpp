@@ -29,14 +29,7 @@ Var add_positions(Tape& tape, const Var& x, const Tensor& table, size_t offset) 
                "motion_primitives: positions up to " << offset + t << " exceed max_len " << table.shape()[0]);
   Tensor y = Tensor::empty(tape.device(), x.shape());
   bias_add(x.value().view({b, t * c}), table.slice(offset, offset + t).view({t * c}), y.view({b, t * c}));
-  Var out = make_output(tape, y, {&x});
-  if (out.requires_grad())
-    tape.record([x, out] {
-      float beta;
-      Tensor g = x.grad_target(beta);
-      axpby(1.0f, out.grad(), beta, g);
-    });
-  return out;
+  return make_identity_grad_output(tape, y, x);
 }
 
 }  // namespace

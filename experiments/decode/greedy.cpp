@@ -48,19 +48,19 @@ Var CachedPTStepModel::step(Tape& tape, const Var& frame, size_t t) {
   return model_.step(tape, frame, cache_, t);
 }
 
-void PrefixPTStepModel::begin(Tape& tape, const ModelBatch& batch, size_t max_steps) {
+void PrefixStepModel::begin(Tape& tape, const ModelBatch& batch, size_t max_steps) {
   batch_ = ModelBatch{};
   batch_.src = batch.src;
   batch_.src_lengths = batch.src_lengths;
   prefix_ = Tensor::zeros(tape.device(), {batch.src.dim(0), max_steps, frame_size_});
 }
 
-Var PrefixPTStepModel::step(Tape& tape, const Var& frame, size_t t) {
+Var PrefixStepModel::step(Tape& tape, const Var& frame, size_t t) {
   slice_backward(frame.value(), 1, t, prefix_);  // append the input frame at row t
   Tensor x = Tensor::empty(tape.device(), {prefix_.dim(0), t + 1, frame_size_});
   slice(prefix_, 1, 0, t + 1, x);
   batch_.trg_input = x;  // every prefix row is a real query (no lengths), as in PT's loop
-  Var out = model_.forward(tape, batch_);
+  Var out = forward_prefix(tape, batch_);
   return slice(tape, out, 1, t, t + 1);
 }
 

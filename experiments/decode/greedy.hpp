@@ -59,21 +59,35 @@ class CachedPTStepModel : public StepModel {
 };
 
 /// The reference: PT's own way, the full model on the growing prefix at every step
-/// (O(L^2) decoder positions). For tests and the cache benchmark.
-class PrefixPTStepModel : public StepModel {
+/// (O(L^2) decoder positions). For tests and the cache benchmark. A model supplies
+/// forward_prefix: the whole model's output frames for a batch whose trg_input is the prefix.
+class PrefixStepModel : public StepModel {
  public:
-  explicit PrefixPTStepModel(ProgressiveTransformer& model, size_t frame_size = 151)
-      : model_(model), frame_size_(frame_size) {}
+  explicit PrefixStepModel(size_t frame_size = 151) : frame_size_(frame_size) {}
   size_t frame_size() const override { return frame_size_; }
   void begin(Tape& tape, const ModelBatch& batch, size_t max_steps) override;
   Var step(Tape& tape, const Var& frame, size_t t) override;
   void end() override { prefix_ = {}; }
 
+ protected:
+  virtual Var forward_prefix(Tape& tape, const ModelBatch& batch) = 0;
+
  private:
-  ProgressiveTransformer& model_;
   size_t frame_size_;
   ModelBatch batch_;
   Tensor prefix_;  ///< [B, max_steps, F] inputs so far
+};
+
+class PrefixPTStepModel : public PrefixStepModel {
+ public:
+  explicit PrefixPTStepModel(ProgressiveTransformer& model, size_t frame_size = 151)
+      : PrefixStepModel(frame_size), model_(model) {}
+
+ protected:
+  Var forward_prefix(Tape& tape, const ModelBatch& batch) override { return model_.forward(tape, batch); }
+
+ private:
+  ProgressiveTransformer& model_;
 };
 
 struct GreedyOptions {

@@ -28,21 +28,19 @@ class CachedMompStepModel : public StepModel {
   Var last_alpha_;
 };
 
-class PrefixMompStepModel : public StepModel {
+class PrefixMompStepModel : public PrefixStepModel {
  public:
   PrefixMompStepModel(MompModel& model, MixtureRun run, size_t frame_size = 151)
-      : model_(model), run_(std::move(run)), frame_size_(frame_size) {}
-  size_t frame_size() const override { return frame_size_; }
-  void begin(Tape& tape, const ModelBatch& batch, size_t max_steps) override;
-  Var step(Tape& tape, const Var& frame, size_t t) override;
-  void end() override { prefix_ = {}; }
+      : PrefixStepModel(frame_size), model_(model), run_(std::move(run)) {}
+
+ protected:
+  Var forward_prefix(Tape& tape, const ModelBatch& batch) override {
+    return model_.forward(tape, batch, run_).mixture.y;
+  }
 
  private:
   MompModel& model_;
   MixtureRun run_;
-  size_t frame_size_;
-  ModelBatch batch_;
-  Tensor prefix_;
 };
 
 }  // namespace momp
