@@ -73,3 +73,13 @@ TEST_CASE("bad layer configs name file, line, key and the valid choices", "[laye
   CHECK_THROWS_WITH(build_layer(node("head:\n  size: 2\n"), build, "head"),
                     Catch::Contains("key 'head.type': required key is missing"));
 }
+
+TEST_CASE("the registry holds exactly the layer types the docs list", "[layers][registry]") {
+  // docs/layers.md and the configs name these; a new layer adds itself here on purpose.
+  const std::vector<std::string> expected = {
+      "feed_forward",        "layer_norm",     "linear",          "momp",
+      "motion_primitives",   "multi_head_attention", "positional_encoding",
+      "progressive_transformer", "test_affine", "token_embedding",
+      "transformer_decoder", "transformer_encoder"};
+  CHECK(Registry<LayerType>::instance().names() == expected);
+}
