@@ -31,6 +31,8 @@
 //   QB       queries per step of the dk/dv kernel, 4 or 8 (default 4)
 //   VW       rows kernel: vector width over the head, 1, 2, 4, 8 or 16, dividing DH (default 4)
 //   DROPOUT  0: no dropout code at all; 1: dropout with p_drop, keep_scale and the RNG key
+//   ALWAYS_INLINE, NOINLINE  function attributes (GNU syntax by default; a compiler without
+//            them can define both as `inline`)
 #include "common.h"
 #include "philox.h"
 
@@ -67,6 +69,10 @@
 // their row offsets into constants (PoCL does not inline them on its own).
 #ifndef ALWAYS_INLINE
 #define ALWAYS_INLINE inline __attribute__((always_inline))
+#endif
+#ifndef NOINLINE
+// Tail blocks: one more inlined copy of a block would only cost compile time.
+#define NOINLINE __attribute__((noinline))
 #endif
 #define IOTA16 ((int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
 #define UIOTA16 ((uint16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
@@ -236,11 +242,11 @@ inline void store_transposed(const float16* t, const float16 mul, const float be
 // r = min(jj, last) (last = KB - 1 for a full block: constant offsets from one pointer; the
 // tail block re-reads its last visible key, then masks it).
 ALWAYS_INLINE void forward_block(const float16* qt, float16* acc, float16* m, float16* l,
-                          const int16 kend, const uint j0, const uint last,
-                          __global const float* k0, __global const float* v0, const float scale,
-                          const uint16 drop_rows, const uint per_row, const uint op,
-                          const ulong step, const ulong seed, const float p_drop,
-                          const float keep_scale) {
+                                 const int16 kend, const uint j0, const uint last,
+                                 __global const float* k0, __global const float* v0,
+                                 const float scale, const uint16 drop_rows, const uint per_row,
+                                 const uint op, const ulong step, const ulong seed,
+                                 const float p_drop, const float keep_scale) {
   float16 s[KB];
 #pragma unroll
   for (int jj = 0; jj < KB; ++jj) s[jj] = (float16)(0.0f);
@@ -288,6 +294,16 @@ ALWAYS_INLINE void forward_block(const float16* qt, float16* acc, float16* m, fl
   }
 }
 
+// The tail block: a separate function, so that only the full blocks are inlined.
+NOINLINE void forward_block_tail(const float16* qt, float16* acc, float16* m, float16* l,
+                                 const int16 kend, const uint j0, const uint last,
+                                 __global const float* k0, __global const float* v0,
+                                 const float scale, const uint16 drop_rows, const uint per_row,
+                                 const uint op, const ulong step, const ulong seed,
+                                 const float p_drop, const float keep_scale) {
+  forward_block(qt, acc, m, l, kend, j0, last, k0, v0, scale, drop_rows, per_row, op, step, seed,
+                p_drop, keep_scale);
+}
 
 // Work-item (b, h, rows t0 .. t0+15): keys in blocks of KB; per key, a float16 of the 16 rows'
 // scores; online softmax per lane. o = sum_j softmax_j * drop_j * v_j; lse[r] = max +
@@ -331,8 +347,9 @@ __kernel void attention_forward(
     forward_block(qt, acc, &m, &l, kend, j0, KB - 1, kbase + j0 * ld, vbase + j0 * ld, scale,
                   drop_rows, per_row, op, step, seed, p_drop, keep_scale);
   if (j0 < kmax)
-    forward_block(qt, acc, &m, &l, kend, j0, kmax - 1 - j0, kbase + j0 * ld, vbase + j0 * ld,
-                  scale, drop_rows, per_row, op, step, seed, p_drop, keep_scale);
+    forward_block_tail(qt, acc, &m, &l, kend, j0, kmax - 1 - j0, kbase + j0 * ld,
+                       vbase + j0 * ld, scale, drop_rows, per_row, op, step, seed, p_drop,
+                       keep_scale);
   __global float* orows[LANES];
 #pragma unroll
   for (int lane = 0; lane < LANES; ++lane)
@@ -544,6 +561,16 @@ ALWAYS_INLINE void dq_block(const float16* qt, const float16* dt, float16* gt, c
   }
 }
 
+// The tail block: a separate function, so that only the full blocks are inlined.
+NOINLINE void dq_block_tail(const float16* qt, const float16* dt, float16* gt, const int16 kend,
+                            const float16 Lv, const float16 Dv, const uint j0, const uint last,
+                            __global const float* k0, __global const float* v0,
+                            const float scale, const uint16 drop_rows, const uint per_row,
+                            const uint op, const ulong step, const ulong seed,
+                            const float p_drop, const float keep_scale) {
+  dq_block(qt, dt, gt, kend, Lv, Dv, j0, last, k0, v0, scale, drop_rows, per_row, op, step,
+           seed, p_drop, keep_scale);
+}
 
 // Part 1, work-item (b, h, query rows t0 .. t0+15) in lanes: delta = do . o per row (the row
 // sum of P * dP that the softmax backward needs), then dq = scale * sum_j dS_j k_j with
@@ -618,8 +645,8 @@ __kernel void attention_backward_dq(
     dq_block(qt, dt, gt, kend, Lv, Dv, j0, KBQ - 1, kbase + j0 * ld, vbase + j0 * ld, scale,
              drop_rows, per_row, op, step, seed, p_drop, keep_scale);
   if (j0 < kmax)
-    dq_block(qt, dt, gt, kend, Lv, Dv, j0, kmax - 1 - j0, kbase + j0 * ld, vbase + j0 * ld, scale,
-             drop_rows, per_row, op, step, seed, p_drop, keep_scale);
+    dq_block_tail(qt, dt, gt, kend, Lv, Dv, j0, kmax - 1 - j0, kbase + j0 * ld, vbase + j0 * ld,
+                  scale, drop_rows, per_row, op, step, seed, p_drop, keep_scale);
   __global float* dqrows[LANES];
 #pragma unroll
   for (int lane = 0; lane < LANES; ++lane)
@@ -713,6 +740,20 @@ ALWAYS_INLINE void dkdv_block(const float16* kt, const float16* vt, float16* gk,
   }
 }
 
+// The tail block: a separate function, so that only the full blocks are inlined.
+NOINLINE void dkdv_block_tail(const float16* kt, const float16* vt, float16* gk, float16* gv,
+                              const int16 key, const int16 key_ok, const uint i0,
+                              const uint last, const uint qend, const int causal,
+                              const uint q_offset, __global const float* q0,
+                              __global const float* d0, __global const float* lse0,
+                              __global const float* delta0, const float scale, const uint row0,
+                              const uint per_row, const uint kblock0, const uint op,
+                              const ulong step, const ulong seed, const float p_drop,
+                              const float keep_scale) {
+  dkdv_block(kt, vt, gk, gv, key, key_ok, i0, last, qend, causal, q_offset, q0, d0, lse0, delta0,
+             scale, row0, per_row, kblock0, op, step, seed, p_drop, keep_scale);
+}
+
 // Part 2, work-item (b, h, keys j0 .. j0+15) in lanes, looping over the queries that see them
 // in increasing order, QB at a time: dv_j = sum_i drop_ij P_ij do_i and dk_j = scale *
 // sum_i dS_ij q_i, with P_ij = exp(s_ij - lse_i) and dS_ij = P_ij (drop_ij do_i . v_j -
@@ -764,10 +805,10 @@ __kernel void attention_backward_dkdv(
                AT(delta) + bh * Tq + i0, scale, bh * Tq + i0, per_row, j0 / 4, op, step, seed,
                p_drop, keep_scale);
   if (i0 < qend)
-    dkdv_block(kt, vt, gk, gv, key, key_ok, i0, qend - 1 - i0, qend, causal, q_offset,
-               qbase + i0 * ld, dbase + i0 * ld, AT(lse) + bh * Tq + i0,
-               AT(delta) + bh * Tq + i0, scale, bh * Tq + i0, per_row, j0 / 4, op, step, seed,
-               p_drop, keep_scale);
+    dkdv_block_tail(kt, vt, gk, gv, key, key_ok, i0, qend - 1 - i0, qend, causal, q_offset,
+                    qbase + i0 * ld, dbase + i0 * ld, AT(lse) + bh * Tq + i0,
+                    AT(delta) + bh * Tq + i0, scale, bh * Tq + i0, per_row, j0 / 4, op, step,
+                    seed, p_drop, keep_scale);
   __global float* krows[LANES];
   __global float* vrows[LANES];
 #pragma unroll

@@ -160,7 +160,7 @@ TEST_CASE("attention: fully masked and padded rows give exact zeros, never NaN",
 TEST_CASE("attention dropout replays from its (seed, step, op) key in forward and backward",
           "[attention][dropout]") {
   Device& d = test_device();
-  Setup s(2, 33, 33, 2, 8, true, {33, 20}, {33, 30}, 5);
+  Setup s(2, 33, 33, 2, 32, true, {33, 20}, {33, 30}, 5);
   s.opt.dropout = 0.2f;
   auto run = [&](uint64_t step, bool training) {
     Tape tape(d);
@@ -196,13 +196,14 @@ TEST_CASE("attention dropout replays from its (seed, step, op) key in forward an
                                  "eval out");
   INFO(re.message);
   CHECK(re.ok);
-  // About p of the visible weights are dropped (the host mirror; 2*2*~700 weights).
+  // About p of the ~1900 visible weights are dropped (the host mirror; fixed key, so this is
+  // deterministic; 0.03 is ~3 standard deviations of the fraction).
   size_t dropped = 0, seen = 0;
   for (size_t bb = 0; bb < p.B; ++bb)
     for (size_t h = 0; h < p.H; ++h)
       for (size_t t = 0; t < p.Tq; ++t)
         for (size_t j = 0; j < p.visible(bb, t); ++j, ++seen) dropped += p.dropout_factor(bb, h, t, j) == 0;
-  CHECK(std::fabs((double)dropped / seen - 0.2) < 0.03);  // ~4 standard deviations
+  CHECK(std::fabs((double)dropped / seen - 0.2) < 0.03);
 }
 
 TEST_CASE("attention KV-cache forward equals the last rows of the full computation",

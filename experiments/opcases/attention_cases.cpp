@@ -2,10 +2,12 @@
 // "attention_backward" (dq, dk, dv from the forward's out and lse), each against the double
 // host reference of the unfused composition (experiments/opcases/attention_reference.hpp).
 // Test scope: small odd shapes (T 1, 7, 33, 65; dh 8, 32 and the narrow-vector sizes 12, 5;
-// heads 1-4) with every mask, dropout, a KV-cache query offset and beta 0 / 0.5.
+// heads 1-4) with every mask, dropout, a KV-cache query offset and beta 0 / 0.5; few distinct
+// (dh, heads, dropout) triples, since each is one cold program build.
 // Bench scope: the paper's models at B = 32: decoder self-attention (T = 128, d = 256, 2 heads,
 // causal), cross-attention to a 30-token source, the 8 experts of d = 128 run as 256 batch
-// entries, and one decoding step over a 128-frame cache.
+// entries or as 16 heads (layers/motion_primitives.cpp), and one decoding step over a
+// 128-frame cache.
 #include <algorithm>
 #include <cmath>
 
@@ -252,7 +254,7 @@ std::vector<AttnShape> test_shapes() {
       with(shape(3, 7, 7, 2, 8), true, true, false),
       with(shape(2, 33, 33, 3, 32), true, true, true, 0.1f),
       with(shape(3, 65, 33, 4, 8), false, true, false),
-      with(shape(3, 7, 65, 1, 32), false, true, true, 0.25f),
+      with(shape(3, 7, 65, 3, 32), false, true, true, 0.25f),
       with(shape(2, 65, 65, 2, 32), true, false, false),
       with(shape(3, 2, 33, 2, 8), true, true, false, 0, 31),  // KV-cache: last 2 of 33 positions
       with(shape(3, 7, 7, 2, 12), true, true, true),           // dh 12: float4 vectors
@@ -266,6 +268,7 @@ std::vector<AttnShape> bench_shapes(bool backward) {
       with(shape(32, 128, 128, 2, 128), true, true, false, 0.1f),  // ... with weight dropout
       with(shape(32, 128, 30, 2, 128), false, true, false),        // cross-attention
       with(shape(256, 128, 128, 2, 64), true, true, false),        // 8 experts x B = 32
+      with(shape(32, 128, 128, 16, 64), true, true, false),        // the same as 8 x 2 heads
   };
   if (!backward) v.push_back(with(shape(32, 1, 128, 2, 128), true, true, false, 0, 127));  // decode
   return v;
