@@ -63,7 +63,7 @@ size_t vector_width(size_t dh) {
 Kernel attention_kernel(Device& device, const char* name, const Dims& d, bool dropout) {
   KernelOptions o;
   o.def("DH", (long)d.dh).def("HEADS", (long)d.H).def("VW", (long)vector_width(d.dh));
-  o.def("KB", 8L).def("KBQ", 8L).def("QB", 4L).def("DROPOUT", dropout ? 1L : 0L);
+  o.def("KB", 8L).def("KBQ", 4L).def("QB", 4L).def("DROPOUT", dropout ? 1L : 0L);
   return device.kernel("attention", name, o);
 }
 

@@ -26,8 +26,9 @@
 //   HEADS    number of heads H (required; a constant row stride H*DH keeps the key rows of a
 //            block at fixed offsets from one pointer instead of a register each)
 //   KB       keys per block of the online softmax (tile and rows forward), 4, 8 or 16
-//            (default 8)
-//   KBQ      keys per block of the dq kernel, 4, 8 or 16 (default 8)
+//            (default 8: 16 rows at a 4 KB stride would share one 12-way L1 set)
+//   KBQ      keys per block of the dq kernel, a multiple of 4 (default 4: its k and v rows are
+//            live together, 2*KBQ rows at the row stride, which is 4 KB for 16 heads of 64)
 //   QB       queries per step of the dk/dv kernel, 4 or 8 (default 4)
 //   VW       rows kernel: vector width over the head, 1, 2, 4, 8 or 16, dividing DH (default 4)
 //   DROPOUT  0: no dropout code at all; 1: dropout with p_drop, keep_scale and the RNG key
@@ -46,7 +47,7 @@
 #define KB 8
 #endif
 #ifndef KBQ
-#define KBQ 8
+#define KBQ 4
 #endif
 #ifndef QB
 #define QB 4
