@@ -3,11 +3,6 @@
 // dropout replay, the KV-cache forward, and the autograd op.
 #include <catch2/catch.hpp>
 
-#include "tests/opcase_test.hpp"
-
-MOMP_OPCASE_TEST("attention")
-MOMP_OPCASE_TEST("attention_backward")
-
 #include <cmath>
 #include <cstring>
 
@@ -16,7 +11,11 @@ MOMP_OPCASE_TEST("attention_backward")
 #include "core/basic_ops.hpp"
 #include "core/opcase.hpp"
 #include "experiments/opcases/attention_reference.hpp"
+#include "tests/opcase_test.hpp"
 #include "tests/test_device.hpp"
+
+MOMP_OPCASE_TEST("attention")
+MOMP_OPCASE_TEST("attention_backward")
 
 using namespace momp;
 using momp::test::test_device;
@@ -202,7 +201,8 @@ TEST_CASE("attention dropout replays from its (seed, step, op) key in forward an
   for (size_t bb = 0; bb < p.B; ++bb)
     for (size_t h = 0; h < p.H; ++h)
       for (size_t t = 0; t < p.Tq; ++t)
-        for (size_t j = 0; j < p.visible(bb, t); ++j, ++seen) dropped += p.dropout_factor(bb, h, t, j) == 0;
+        for (size_t j = 0; j < p.visible(bb, t); ++j, ++seen)
+          dropped += p.dropout_factor(bb, h, t, j) == 0;
   CHECK(std::fabs((double)dropped / seen - 0.2) < 0.03);
 }
 
@@ -229,8 +229,9 @@ TEST_CASE("attention KV-cache forward equals the last rows of the full computati
       kc[b * Tmax * W + i] = k[b * T * W + i];
       vc[b * Tmax * W + i] = v[b * T * W + i];
     }
-  Tensor kcache = Tensor::from_host(d, {B, Tmax, W}, kc), vcache = Tensor::from_host(d, {B, Tmax, W}, vc);
-  for (size_t r : {size_t(1), size_t(3)}) {
+  Tensor kcache = Tensor::from_host(d, {B, Tmax, W}, kc);
+  Tensor vcache = Tensor::from_host(d, {B, Tmax, W}, vc);
+  for (size_t r : {size_t(1), size_t(3), size_t(17)}) {
     // Queries for the last r positions, at offset T - r among the cached keys.
     std::vector<float> qlast;
     for (size_t b = 0; b < B; ++b)
@@ -242,9 +243,12 @@ TEST_CASE("attention KV-cache forward equals the last rows of the full computati
     std::vector<float> got = out.to_host(), want;
     for (size_t b = 0; b < B; ++b)
       want.insert(want.end(), all.begin() + (b * T + T - r) * W, all.begin() + (b + 1) * T * W);
-    // The decoding call (r < 16 rows) runs the one-row-per-work-item kernel, the full one the
-    // 16-row tiles: the same sums in another order, so float rounding (~1e-7) only.
-    CloseReport rep = require_close(got, want, 1e-6, 1e-6, "last " + std::to_string(r) + " rows");
+    // Fewer than 16 rows run the one-row-per-work-item kernel, the full computation the 16-row
+    // tiles: the same sums in another order, so float rounding (~1e-7) only. 17 rows run the
+    // tiles too, whose lanes never depend on each other (a fully masked block leaves a lane's
+    // sums bit for bit unchanged): exact.
+    const double tol = r < 16 ? 1e-6 : 0.0;
+    CloseReport rep = require_close(got, want, tol, tol, "last " + std::to_string(r) + " rows");
     INFO(rep.message);
     CHECK(rep.ok);
   }
@@ -296,7 +300,8 @@ TEST_CASE("attention op with k and v (or q, k and v) one Var sums their gradient
 
 TEST_CASE("attention rejects bad shapes and lengths with ShapeError", "[attention]") {
   Device& d = test_device();
-  Tensor q = Tensor::zeros(d, {2, 5, 16}), k = Tensor::zeros(d, {2, 7, 16}), out = Tensor::zeros(d, {2, 5, 16});
+  Tensor q = Tensor::zeros(d, {2, 5, 16}), k = Tensor::zeros(d, {2, 7, 16});
+  Tensor out = Tensor::zeros(d, {2, 5, 16});
   AttentionOptions opt;
   opt.heads = 3;  // 16 is not a multiple of 3
   CHECK_THROWS_AS(attention_forward(q, k, k, opt, {}, out, Tensor()), ShapeError);

@@ -20,7 +20,8 @@ double AttentionProblem::dropout_factor(size_t b, size_t h, size_t t, size_t j) 
   if (dropout <= 0) return 1.0;
   const size_t tk4 = (Tk + 3) / 4 * 4;
   const uint32_t index = (uint32_t)(((b * H + h) * Tq + t) * tk4 + j);
-  return uniform_from_bits(random_at(seed, step, op, index)) > dropout ? 1.0 / (1.0 - dropout) : 0.0;
+  const bool keep = uniform_from_bits(random_at(seed, step, op, index)) > dropout;
+  return keep ? 1.0 / (1.0 - dropout) : 0.0;
 }
 
 namespace {
