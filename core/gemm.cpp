@@ -86,14 +86,15 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   Tensor scratch;
   if (s.trans_b && s.k > 0) {
     const size_t d_outer = s.b.stride_outer ? outer : 1, d_inner = s.b.stride_inner ? inner : 1;
-    const size_t mat = s.k * s.n;
+    // Rows padded to 16 floats: every float16 load of B is then cache-line aligned.
+    const size_t ld = round_up(s.n, 16), mat = s.k * ld;
     scratch = Tensor::empty(dev, {d_outer * d_inner * mat});
-    b_op = GemmOperand{s.n, s.b.stride_outer ? d_inner * mat : 0, s.b.stride_inner ? mat : 0};
+    b_op = GemmOperand{ld, s.b.stride_outer ? d_inner * mat : 0, s.b.stride_inner ? mat : 0};
     Kernel t = dev.kernel("gemm", "transpose");
     t.launch(Range((s.k + 15) / 16, (s.n + 15) / 16, d_outer * d_inner), Range(4, 4, 1),
              (unsigned)s.n, (unsigned)s.k, (unsigned)d_inner, b, (uint64_t)s.b.ld,
-             (uint64_t)s.b.stride_outer, (uint64_t)s.b.stride_inner, scratch,
-             (uint64_t)(s.b.stride_outer ? d_inner * mat : 0), (uint64_t)(s.b.stride_inner ? mat : 0));
+             (uint64_t)s.b.stride_outer, (uint64_t)s.b.stride_inner, scratch, (uint64_t)ld,
+             (uint64_t)b_op.stride_outer, (uint64_t)b_op.stride_inner);
     b_used = scratch;
   }
 

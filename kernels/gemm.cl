@@ -221,11 +221,11 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
   }
 }
 
-// dst[z][k, n] = src[z][n, k]: src is N x K (row stride lds), dst is K x N (row stride N).
+// dst[z][k, n] = src[z][n, k]: src is N x K (row stride lds), dst is K x N (row stride ldd).
 // One work-item per 16 x 16 tile, bounds-checked; z = outer * inner_count + inner.
 __kernel void transpose(const uint N, const uint K, const uint inner_count,
                         CTENSOR(float, src), const ulong lds, const ulong s_so, const ulong s_si,
-                        TENSOR(float, dst), const ulong d_so, const ulong d_si) {
+                        TENSOR(float, dst), const ulong ldd, const ulong d_so, const ulong d_si) {
   const uint k0 = get_global_id(0) * 16;
   const uint n0 = get_global_id(1) * 16;
   if (k0 >= K || n0 >= N) return;
@@ -245,12 +245,12 @@ __kernel void transpose(const uint N, const uint K, const uint inner_count,
       float16 col = (float16)(t[0][j], t[1][j], t[2][j], t[3][j], t[4][j], t[5][j], t[6][j],
                               t[7][j], t[8][j], t[9][j], t[10][j], t[11][j], t[12][j], t[13][j],
                               t[14][j], t[15][j]);
-      vstore16(col, 0, D + (ulong)(k0 + j) * N + n0);
+      vstore16(col, 0, D + (ulong)(k0 + j) * ldd + n0);
     }
     return;
   }
   for (uint j = k0; j < min(k0 + 16, K); ++j)
-    for (uint i = n0; i < min(n0 + 16, N); ++i) D[(ulong)j * N + i] = S[(ulong)i * lds + j];
+    for (uint i = n0; i < min(n0 + 16, N); ++i) D[(ulong)j * ldd + i] = S[(ulong)i * lds + j];
 }
 
 // Column sums in a fixed order: y[p, col] = beta * y[p, col] + sum of x[r, col] over rows
