@@ -27,11 +27,25 @@ GemmVariant choose_variant(size_t m, size_t n) {
   return v;
 }
 
-// Fixed local sizes (PoCL compiles once per local size, DESIGN.md): dimension 0 walks the column
-// blocks of one row block, so the MR rows of A stay in L1 while B streams from L2.
-Range gemm_local(size_t col_blocks) {
+// k-blocking (kernels/gemm.cl KC) for op(A) = A^T with a long reduction (the weight gradient
+// dW = dy^T x reduces over all B*T rows): without it each work-item walks A and B down
+// thousands of rows with a large stride and the cache reuse between work-items is lost (0.4x of
+// OpenBLAS at K = 4096). The barrier costs ~15% at K = 256, so short reductions go without.
+size_t k_block(bool trans_a, size_t k) { return trans_a && k >= 1024 ? 256 : 0; }
+
+// Local sizes from a small fixed set (PoCL compiles once per local size, DESIGN.md): dimension 0
+// walks up to 8 column blocks of one row block, so the MR rows of A stay in L1 while B streams
+// from L2; dimension 1 takes 8 row blocks (16 with k-blocking, so a work-group's block of B is
+// reused more often), halved until there are at least 4 work-groups for PoCL's threads.
+Range gemm_local(size_t col_blocks, size_t row_blocks, bool k_blocked) {
   size_t l0 = col_blocks >= 8 ? 8 : col_blocks >= 4 ? 4 : col_blocks >= 2 ? 2 : 1;
-  return Range(l0, 8, 1);
+  size_t l1 = k_blocked ? 16 : 8;
+  auto groups = [&] { return ((col_blocks + l0 - 1) / l0) * ((row_blocks + l1 - 1) / l1); };
+  while (groups() < 4 && (l1 > 1 || l0 > 1)) {
+    if (l1 > 1) l1 /= 2;
+    else l0 /= 2;
+  }
+  return Range(l0, l1, 1);
 }
 
 std::string dims_str(size_t rows, size_t cols) {
@@ -99,14 +113,15 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   }
 
   const GemmVariant v = choose_variant(s.m, s.n);
+  const size_t kc = k_block(s.trans_a, s.k);
   KernelOptions opts;
   opts.def("MR", (long)kMR).def("NV", (long)v.nv).def("KU", (long)kKU).def("TA", s.trans_a ? 1 : 0)
-      .def("EDGE", v.edge ? 1 : 0).def("NARROW", v.narrow ? 1 : 0);
+      .def("EDGE", v.edge ? 1 : 0).def("NARROW", v.narrow ? 1 : 0).def("KC", (long)kc);
   Kernel k = dev.kernel("gemm", "gemm", opts);
   const size_t col_blocks = (s.n + 16 * v.nv - 1) / (16 * v.nv);
   const size_t row_blocks = (s.m + kMR - 1) / kMR;
   const Tensor& bias_t = bias.defined() ? bias : c;  // any valid buffer when there is no bias
-  k.launch(Range(col_blocks, row_blocks, batches), gemm_local(col_blocks), (unsigned)s.m,
+  k.launch(Range(col_blocks, row_blocks, batches), gemm_local(col_blocks, row_blocks, kc > 0), (unsigned)s.m,
            (unsigned)s.n, (unsigned)s.k, s.alpha, s.beta, (unsigned)inner, a, (uint64_t)s.a.ld,
            (uint64_t)s.a.stride_outer, (uint64_t)s.a.stride_inner, b_used, (uint64_t)b_op.ld,
            (uint64_t)b_op.stride_outer, (uint64_t)b_op.stride_inner, c, (uint64_t)s.c.ld,

@@ -145,11 +145,13 @@ struct Mnk {
 };
 
 // Each test size in each position, non-multiples of the 8 x 32 block, and exact multiples (the
-// fast path): 1, 7, 31, 32, 33, 63, 64, 65, 151, 93, 1089.
+// fast path): 1, 7, 31, 32, 33, 63, 64, 65, 151, 93, 1089; K = 0 (C = beta C + bias).
 const std::vector<Mnk> kTestShapes = {
     {1, 1, 1},    {7, 7, 7},     {1, 33, 65},  {33, 1, 31},  {31, 32, 33},  {32, 32, 32},
     {64, 64, 64}, {63, 65, 64},  {65, 63, 1},  {151, 65, 7}, {7, 151, 63},  {33, 31, 151},
-    {16, 96, 24}, {93, 151, 32}, {2, 1089, 5}, {72, 17, 9},  {8, 16, 0}};
+    {16, 96, 24}, {93, 151, 32}, {2, 1089, 5}, {72, 17, 9},  {8, 16, 0},
+    // long reductions: the k-blocked variant for trans_a (K >= 1024), with k-block remainders
+    {33, 65, 1100}, {7, 40, 1031}};
 
 std::vector<std::unique_ptr<OpCase>> make_gemm(CaseScope scope) {
   std::vector<std::unique_ptr<OpCase>> cases;
