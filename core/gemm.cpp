@@ -35,13 +35,22 @@ size_t k_block(bool trans_a, size_t k) { return trans_a && k >= 1024 ? 256 : 0; 
 
 // Local sizes from a small fixed set (PoCL compiles once per local size, DESIGN.md): dimension 0
 // walks up to 8 column blocks of one row block, so the MR rows of A stay in L1 while B streams
-// from L2; dimension 1 takes 8 row blocks (16 with k-blocking, so a work-group's block of B is
-// reused more often), halved until there are at least 4 work-groups for PoCL's threads.
-Range gemm_local(size_t col_blocks, size_t row_blocks, bool k_blocked) {
+// from L2; dimension 1 takes 8 row blocks, halved until there are at least 4 work-groups for
+// PoCL's threads. With k-blocking a taller group reuses its block of B more often, but the
+// work-groups are few (the outputs are weight-sized), so dimension 1 is the one of 8, 16, 32
+// that minimises the busiest compute unit's work: ceil(groups / units) * rows of blocks per group
+// (151 x 512 outputs: one group of 19 row blocks beat three of 8 by 0.88 to 0.70 of OpenBLAS).
+Range gemm_local(size_t col_blocks, size_t row_blocks, bool k_blocked, size_t units) {
   size_t l0 = col_blocks >= 8 ? 8 : col_blocks >= 4 ? 4 : col_blocks >= 2 ? 2 : 1;
-  size_t l1 = k_blocked ? 16 : 8;
-  auto groups = [&] { return ((col_blocks + l0 - 1) / l0) * ((row_blocks + l1 - 1) / l1); };
-  while (groups() < 4 && (l1 > 1 || l0 > 1)) {
+  auto groups = [&](size_t l1) { return ((col_blocks + l0 - 1) / l0) * ((row_blocks + l1 - 1) / l1); };
+  size_t l1 = 8;
+  if (k_blocked) {
+    auto cost = [&](size_t c) { return (groups(c) + units - 1) / units * std::min(c, row_blocks); };
+    for (size_t c : {16, 32})
+      if (cost(c) < cost(l1) || (c == 16 && cost(c) == cost(l1))) l1 = c;
+    return Range(l0, l1, 1);
+  }
+  while (groups(l1) < 4 && (l1 > 1 || l0 > 1)) {
     if (l1 > 1) l1 /= 2;
     else l0 /= 2;
   }
@@ -121,7 +130,8 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   const size_t col_blocks = (s.n + 16 * v.nv - 1) / (16 * v.nv);
   const size_t row_blocks = (s.m + kMR - 1) / kMR;
   const Tensor& bias_t = bias.defined() ? bias : c;  // any valid buffer when there is no bias
-  k.launch(Range(col_blocks, row_blocks, batches), gemm_local(col_blocks, row_blocks, kc > 0), (unsigned)s.m,
+  k.launch(Range(col_blocks, row_blocks, batches), gemm_local(col_blocks, row_blocks, kc > 0, std::max(1u, dev.info().compute_units)),
+           (unsigned)s.m,
            (unsigned)s.n, (unsigned)s.k, s.alpha, s.beta, (unsigned)inner, a, (uint64_t)s.a.ld,
            (uint64_t)s.a.stride_outer, (uint64_t)s.a.stride_inner, b_used, (uint64_t)b_op.ld,
            (uint64_t)b_op.stride_outer, (uint64_t)b_op.stride_inner, c, (uint64_t)s.c.ld,
