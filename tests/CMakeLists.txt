@@ -11,7 +11,7 @@ target_compile_definitions(momp_tests PRIVATE
   MOMP_BINARY="$<TARGET_FILE:momp>")
 momp_target_defaults(momp_tests)
 target_precompile_headers(momp_tests PRIVATE <catch2/catch.hpp> <nlohmann/json.hpp> <vector> <string>)
-# main.cpp defines CATCH_CONFIG_MAIN before including Catch: it must not see the precompiled copy.
+# main.cpp defines CATCH_CONFIG_RUNNER before including Catch: it must not see the precompiled copy.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/main.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 add_dependencies(momp_tests momp)
 

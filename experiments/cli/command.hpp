@@ -30,4 +30,8 @@ GlobalOptions& global_options();
 /// Opens the device chosen by --device / MOMP_DEVICE once per process, printing its report line.
 std::shared_ptr<Device> cli_device();
 
+/// Releases the CLI device; main() calls it before returning, because OpenCL objects released
+/// from static destructors may outlive the ICD loader's PoCL and crash at exit.
+void release_cli_device();
+
 }  // namespace momp

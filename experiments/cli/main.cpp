@@ -8,7 +8,9 @@
 #include "experiments/cli/command.hpp"
 
 
-int main(int argc, char** argv) {
+namespace {
+
+int run_momp(int argc, char** argv) {
   using namespace momp;
   CLI::App app{"momp: Mixture of Motion Primitives sign language production on OpenCL"};
   app.require_subcommand(1);
@@ -47,4 +49,12 @@ int main(int argc, char** argv) {
     std::cerr << "momp: unexpected error: " << e.what() << "\n";
     return 1;
   }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const int code = run_momp(argc, argv);
+  momp::release_cli_device();
+  return code;
 }
