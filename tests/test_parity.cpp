@@ -1,0 +1,341 @@
+// PyTorch parity (issue 6; docs/parity.md): the C++ models on the 15 real sample sequences
+// against experiments/peers/momp_torch.py, an independent PyTorch implementation. This side
+// builds the model from the shipped config (dropouts and noise off through overrides), writes
+// a dump (the resolved config, the checkpoint, the batch, the loss components, the gradient of
+// every parameter after backward of the total loss and a 120-frame greedy decode) into a temp
+// dir, then runs the peer on it; the peer recomputes everything in float64 and fails on a
+// relative error above 1e-4. Skipped (visibly) without ../shared/data or without torch.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <catch2/catch.hpp>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <yaml-cpp/yaml.h>
+
+#include "core/ag_ctc.hpp"
+#include "core/ag_ops.hpp"
+#include "core/checkpoint.hpp"
+#include "core/losses.hpp"
+#include "experiments/data/batching.hpp"
+#include "experiments/data/data_config.hpp"
+#include "experiments/data/run_vocabularies.hpp"
+#include "experiments/decode/greedy.hpp"
+#include "experiments/decode/momp_step.hpp"
+#include "layers/momp_model.hpp"
+#include "layers/progressive_transformer.hpp"
+#include "tests/test_device.hpp"
+#include "tests/test_support.hpp"
+
+using namespace momp;
+using momp::test::test_device;
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr size_t kDecodeSteps = 120;
+// SPEC 5.6's best T2P weights (the trainer's training: section does not exist yet; the dump's
+// meta.json carries them to the peer).
+constexpr float kLambdaT = 2.0f, kLambdaA = 1.0f;
+
+struct ParityDir {
+  fs::path path;
+  explicit ParityDir(const std::string& tag) {
+    path = fs::temp_directory_path() / ("momp_parity_" + tag + "_" + std::to_string(::getpid()));
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~ParityDir() {
+    if (std::getenv("MOMP_PARITY_KEEP")) return;  // keep the dump for a look by hand
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
+/// The first of python3, /usr/bin/python3 that imports torch, numpy and yaml; "" if none.
+std::string torch_python() {
+  for (const char* py : {"python3", "/usr/bin/python3"}) {
+    std::string cmd = std::string(py) + " -c 'import torch, numpy, yaml' >/dev/null 2>&1";
+    if (std::system(cmd.c_str()) == 0) return py;
+  }
+  return "";
+}
+
+/// Runs a command, echoes its output (so ctest's log shows the peer's report), returns its status.
+int run_echo(const std::string& cmd) {
+  FILE* pipe = popen((cmd + " 2>&1").c_str(), "r");
+  REQUIRE(pipe);
+  char buf[4096];
+  while (size_t n = fread(buf, 1, sizeof buf, pipe)) fwrite(buf, 1, n, stdout);
+  std::fflush(stdout);
+  int status = pclose(pipe);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+std::vector<float> as_float(const std::vector<int32_t>& v) { return std::vector<float>(v.begin(), v.end()); }
+
+/// The 15 sample sequences (train, dev, test in file order) as one padded batch.
+struct SampleBatch {
+  size_t B = 0, N = 0, S = 0, L = 0;  ///< sentences, frames (longest), source tokens, glosses
+  PaddedFrames frames;                 ///< [B, N, 151], lengths = frames per sequence
+  PaddedTokens src, gloss;
+  ModelBatch batch;   ///< trg_input = frames[:, :N-1], trg_lengths = frames - 1
+  Tensor target;      ///< frames[:, 1:] [B, N-1, 151] (zero padded)
+  Tensor gloss_ids, gloss_lengths;
+  size_t src_vocab = 0, gloss_vocab = 0;
+  int src_pad = 1, gloss_blank = 0;
+};
+
+SampleBatch sample_batch(Device& d, const ConfigNode& root, const std::string& vocab_train) {
+  DataConfig data = DataConfig::from_config(root);
+  DataConfig vocab_cfg = data;
+  vocab_cfg.train = vocab_train;
+  RunVocabularies vocab = load_run_vocabularies(vocab_cfg);
+  std::vector<Split> splits;
+  for (const char* s : {"train", "dev", "test"}) splits.push_back(data.load(s));
+  std::vector<const Sequence*> seqs;
+  std::vector<std::vector<int32_t>> src, gloss;
+  for (const Split& sp : splits)
+    for (const Sequence& q : sp.sequences) {
+      seqs.push_back(&q);
+      src.push_back(vocab.source.encode(source_line(q, data.src)));
+      gloss.push_back(vocab.gloss.encode(q.gloss));
+    }
+  SampleBatch s;
+  s.src_vocab = vocab.source.size();
+  s.gloss_vocab = vocab.gloss.size();
+  s.src_pad = vocab.source.pad();
+  s.gloss_blank = vocab.gloss.blank();
+  s.frames = pad_frames(seqs);
+  s.src = pad_tokens(src, s.src_pad);
+  s.gloss = pad_tokens(gloss, vocab.gloss.pad());
+  s.B = seqs.size();
+  s.N = s.frames.max_frames;
+  s.S = s.src.max_tokens;
+  s.L = s.gloss.max_tokens;
+  const size_t T = s.N - 1, F = kFrameValues;
+  std::vector<float> in(s.B * T * F), out(s.B * T * F);
+  std::vector<int32_t> trg_lengths(s.B);
+  for (size_t b = 0; b < s.B; ++b) {
+    for (size_t t = 0; t < T; ++t)
+      for (size_t f = 0; f < F; ++f) {
+        in[(b * T + t) * F + f] = s.frames.frame(b, t)[f];
+        out[(b * T + t) * F + f] = s.frames.frame(b, t + 1)[f];
+      }
+    trg_lengths[b] = s.frames.lengths[b] - 1;
+  }
+  s.batch.src = Tensor::from_host_i32(d, {s.B, s.S}, s.src.ids);
+  s.batch.src_lengths = Tensor::from_host_i32(d, {s.B}, s.src.lengths);
+  s.batch.trg_input = Tensor::from_host(d, {s.B, T, F}, in);
+  s.batch.trg_lengths = Tensor::from_host_i32(d, {s.B}, trg_lengths);
+  s.target = Tensor::from_host(d, {s.B, T, F}, out);
+  s.gloss_ids = Tensor::from_host_i32(d, {s.B, s.L}, s.gloss.ids);
+  s.gloss_lengths = Tensor::from_host_i32(d, {s.B}, s.gloss.lengths);
+  return s;
+}
+
+/// Biases and layer-norm parameters start at 0 and 1: give them random values so that a wrong
+/// mapping of any of them on the peer's side changes the results (the padding row stays 0).
+void perturb_trivial_params(const std::vector<ParamGroup*>& groups, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-0.1f, 0.1f);
+  for (ParamGroup* g : groups) {
+    std::vector<float> v = g->values().to_host();
+    for (const auto& p : g->params()) {
+      const std::string& n = p->name;
+      const bool bias = n.size() >= 4 && n.compare(n.size() - 4, 4, "bias") == 0;
+      const bool gain = n.find("norm.weight") != std::string::npos;
+      if (!bias && !gain) continue;
+      for (size_t i = 0; i < shape_numel(p->shape); ++i) v[p->offset + i] = (gain ? 1.0f : 0.0f) + u(rng);
+    }
+    g->values().copy_from_host(v);
+  }
+}
+
+void add_grads(std::vector<NamedTensor>& out, const std::vector<ParamGroup*>& groups) {
+  for (ParamGroup* g : groups) {
+    std::vector<float> grads = g->grads().to_host();
+    for (const auto& p : g->params()) {
+      const size_t n = shape_numel(p->shape);
+      out.push_back({"grad." + p->name, p->shape,
+                     std::vector<float>(grads.begin() + p->offset, grads.begin() + p->offset + n)});
+    }
+  }
+}
+
+NamedTensor host(const std::string& name, const Tensor& t) { return {name, t.shape(), t.to_host()}; }
+NamedTensor host_i32(const std::string& name, const Tensor& t) { return {name, t.shape(), as_float(t.to_host_i32())}; }
+
+void add_batch(std::vector<NamedTensor>& out, const SampleBatch& s) {
+  out.push_back({"batch.frames", {s.B, s.N, (size_t)kFrameValues}, s.frames.values});
+  out.push_back({"batch.frame_lengths", {s.B}, as_float(s.frames.lengths)});
+  out.push_back({"batch.src", {s.B, s.S}, as_float(s.src.ids)});
+  out.push_back({"batch.src_lengths", {s.B}, as_float(s.src.lengths)});
+  out.push_back({"batch.gloss", {s.B, s.L}, as_float(s.gloss.ids)});
+  out.push_back({"batch.gloss_lengths", {s.B}, as_float(s.gloss.lengths)});
+}
+
+/// The test's config: the shipped file with data at the sample and every source of randomness
+/// off (dropouts 0, PT's fixed FF dropout off, no Gaussian noise, blend mixture). The same
+/// resolved YAML goes into the dump for the peer.
+ConfigNode parity_config(const std::string& file, const std::string& shared, bool momp,
+                         const std::vector<std::string>& extra) {
+  ConfigNode root = ConfigNode::load_file(std::string(MOMP_SOURCE_DIR) + "/configs/" + file);
+  const std::string sample = shared + "/phoenix14t_sample/";
+  std::vector<std::string> o = {"data.train=" + sample + "train", "data.dev=" + sample + "dev",
+                                "data.test=" + sample + "test", "model.gaussian_noise=false"};
+  for (const char* stack : {"encoder", "decoder"})
+    for (const char* key : {"dropout=0.0", "pt_fixed_ff_dropout=false", "embeddings.dropout=0.0"})
+      o.push_back(std::string("model.") + stack + "." + key);
+  if (momp) {
+    o.push_back("model.mixture.mode=blend");
+    for (const char* net : {"expert", "gating"}) o.push_back(std::string("model.mixture.") + net + ".dropout=0.0");
+  }
+  o.insert(o.end(), extra.begin(), extra.end());
+  for (const std::string& a : o) root.apply_override(a);
+  return root;
+}
+
+void write_config(const ConfigNode& root, const fs::path& path) {
+  YAML::Emitter e;
+  e << root.yaml();
+  std::ofstream(path) << e.c_str() << "\n";
+}
+
+void write_meta(const fs::path& path, const nlohmann::json& meta) { std::ofstream(path) << meta.dump(2) << "\n"; }
+
+void run_peer(const std::string& python, const fs::path& dir) {
+  const std::string cmd = python + " " + MOMP_SOURCE_DIR + "/experiments/peers/momp_torch.py check --config " +
+                          (dir / "config.yaml").string() + " --dump " + dir.string();
+  std::printf("running: %s\n", cmd.c_str());
+  const int rc = run_echo(cmd);
+  INFO("peer command: " << cmd);
+  REQUIRE(rc == 0);
+}
+
+}  // namespace
+
+TEST_CASE("PyTorch parity: MOMP T2P losses, gradients and greedy decode on the 15 sample sequences",
+          "[parity][models]") {
+  MOMP_REQUIRE_SHARED_DATA(shared);
+  const std::string python = torch_python();
+  if (python.empty()) MOMP_SKIP("PyTorch parity needs python3 with torch, numpy and yaml (python3-torch)");
+  Device& d = test_device();
+  ParityDir dir("momp");
+  ConfigNode root = parity_config("momp_t2p.yaml", shared, true, {});
+  write_config(root, dir.path / "config.yaml");
+  // Vocabularies of the full PHOENIX14T train split (every sample word and gloss is in it).
+  SampleBatch s = sample_batch(d, root, shared + "/phoenix14t/train");
+
+  ParamGroup main("main"), gating("gating");
+  LayerBuild build{&main, s.src_vocab, s.gloss_vocab, 151, &gating};
+  auto model = build_layer_as<MompModel>(root.section("model"), build, "");
+  main.finalize(d, 61);
+  gating.finalize(d, 62);
+  perturb_trivial_params({&main, &gating}, 63);
+  REQUIRE(model->has_ctc_head());
+
+  Tape tape(d);
+  tape.set_training(true);  // the training path; the config has every dropout and the noise off
+  main.zero_grad();
+  gating.zero_grad();
+  MixtureRun run = model->mixture().default_run();
+  MompOutput out = model->forward(tape, s.batch, run);
+  Var mse = reg_loss(tape, out.mixture.y, s.target, RegLossOptions{});
+  Var ctc = ctc_loss(tape, out.ctc_logits, s.batch.trg_lengths, s.gloss_ids, s.gloss_lengths, CtcOptions{});
+  MotionPrimitives::GateLosses gl = model->mixture().gate_losses(tape, out.mixture.alpha, s.batch.trg_lengths);
+  Var total = add(tape, add(tape, scale(tape, ctc, kLambdaT), scale(tape, mse, kLambdaA)), gl.weighted);
+  tape.backward(total);
+
+  std::vector<NamedTensor> dump;
+  add_batch(dump, s);
+  dump.push_back(host("loss.mse", mse.value()));
+  dump.push_back(host("loss.ctc", ctc.value()));
+  std::vector<float> both = gl.both.value().to_host();
+  dump.push_back({"loss.balance", {1}, {both[0]}});
+  dump.push_back({"loss.variance", {1}, {both[1]}});
+  dump.push_back(host("loss.total", total.value()));
+  dump.push_back(host("forward.r", out.r.value()));
+  dump.push_back(host("forward.y", out.mixture.y.value()));
+  dump.push_back(host("forward.alpha", out.mixture.alpha.value()));
+  add_grads(dump, {&main, &gating});
+
+  GreedyOptions go;
+  go.timing = Timing::free;
+  go.max_output_length = kDecodeSteps;
+  go.stop_threshold = 2.0f;  // the counter never reaches it: all 120 steps for every sentence
+  CachedMompStepModel step(*model, run);
+  GreedyResult dec = greedy_decode(step, s.batch, go);
+  REQUIRE(dec.frames.shape() == Shape{s.B, kDecodeSteps + 1, 151});
+  dump.push_back(host("decode.frames", dec.frames));
+  dump.push_back(host_i32("decode.lengths", dec.lengths));
+
+  save_checkpoint((dir.path / "model.safetensors").string(), {&main, &gating}, nlohmann::json::object());
+  write_safetensors((dir.path / "dump.safetensors").string(), dump, {});
+  write_meta(dir.path / "meta.json",
+             {{"model", "momp"}, {"lambda_T", kLambdaT}, {"lambda_A", kLambdaA},
+              {"src_vocab", s.src_vocab}, {"gloss_vocab", s.gloss_vocab},
+              {"gloss_blank", s.gloss_blank}, {"src_pad", s.src_pad},
+              {"reg_loss", "mse, mask nonzero, normalisation pt"}, {"ctc_reduction", "mean"},
+              {"decode", {{"timing", "free"}, {"steps", kDecodeSteps}, {"seed", "trg_input[:, 0]"}}},
+              {"vocabularies", shared + "/phoenix14t/train"}});
+  run_peer(python, dir.path);
+}
+
+TEST_CASE("PyTorch parity: PT T2P loss, gradients and greedy decode on the 15 sample sequences",
+          "[parity][models]") {
+  MOMP_REQUIRE_SHARED_DATA(shared);
+  const std::string python = torch_python();
+  if (python.empty()) MOMP_SKIP("PyTorch parity needs python3 with torch, numpy and yaml (python3-torch)");
+  Device& d = test_device();
+  ParityDir dir("pt");
+  ConfigNode root = parity_config("pt_t2p.yaml", shared, false, {});
+  write_config(root, dir.path / "config.yaml");
+  SampleBatch s = sample_batch(d, root, shared + "/phoenix14t/train");
+
+  ParamGroup main("main");
+  LayerBuild build{&main, s.src_vocab, s.gloss_vocab, 151};
+  auto model = build_layer_as<ProgressiveTransformer>(root.section("model"), build, "");
+  main.finalize(d, 71);
+  perturb_trivial_params({&main}, 73);
+
+  Tape tape(d);
+  tape.set_training(true);
+  main.zero_grad();
+  Var y = model->forward(tape, s.batch);
+  Var mse = reg_loss(tape, y, s.target, RegLossOptions{});
+  tape.backward(mse);
+
+  std::vector<NamedTensor> dump;
+  add_batch(dump, s);
+  dump.push_back(host("loss.mse", mse.value()));
+  dump.push_back(host("loss.total", mse.value()));
+  dump.push_back(host("forward.y", y.value()));
+  add_grads(dump, {&main});
+
+  GreedyOptions go;
+  go.timing = Timing::free;
+  go.max_output_length = kDecodeSteps;
+  go.stop_threshold = 2.0f;
+  CachedPTStepModel step(*model);
+  GreedyResult dec = greedy_decode(step, s.batch, go);
+  REQUIRE(dec.frames.shape() == Shape{s.B, kDecodeSteps + 1, 151});
+  dump.push_back(host("decode.frames", dec.frames));
+  dump.push_back(host_i32("decode.lengths", dec.lengths));
+
+  save_checkpoint((dir.path / "model.safetensors").string(), {&main}, nlohmann::json::object());
+  write_safetensors((dir.path / "dump.safetensors").string(), dump, {});
+  write_meta(dir.path / "meta.json",
+             {{"model", "progressive_transformer"}, {"lambda_A", 1.0},
+              {"src_vocab", s.src_vocab}, {"gloss_vocab", s.gloss_vocab},
+              {"src_pad", s.src_pad}, {"reg_loss", "mse, mask nonzero, normalisation pt"},
+              {"decode", {{"timing", "free"}, {"steps", kDecodeSteps}, {"seed", "trg_input[:, 0]"}}},
+              {"vocabularies", shared + "/phoenix14t/train"}});
+  run_peer(python, dir.path);
+}
