@@ -58,6 +58,12 @@ struct ParityDir {
   }
 };
 
+/// MOMP_PARITY_SEED shifts every seed (by hand: see that the errors do not depend on one draw).
+uint64_t seed_offset() {
+  const char* s = std::getenv("MOMP_PARITY_SEED");
+  return s ? std::strtoull(s, nullptr, 10) * 1000 : 0;
+}
+
 /// The first of python3, /usr/bin/python3 that imports torch, numpy and yaml; "" if none.
 std::string torch_python() {
   for (const char* py : {"python3", "/usr/bin/python3"}) {
@@ -236,9 +242,9 @@ TEST_CASE("PyTorch parity: MOMP T2P losses, gradients and greedy decode on the 1
   ParamGroup main("main"), gating("gating");
   LayerBuild build{&main, s.src_vocab, s.gloss_vocab, 151, &gating};
   auto model = build_layer_as<MompModel>(root.section("model"), build, "");
-  main.finalize(d, 61);
-  gating.finalize(d, 62);
-  perturb_trivial_params({&main, &gating}, 63);
+  main.finalize(d, 61 + seed_offset());
+  gating.finalize(d, 62 + seed_offset());
+  perturb_trivial_params({&main, &gating}, (uint32_t)(63 + seed_offset()));
   REQUIRE(model->has_ctc_head());
 
   Tape tape(d);
@@ -302,8 +308,8 @@ TEST_CASE("PyTorch parity: PT T2P loss, gradients and greedy decode on the 15 sa
   ParamGroup main("main");
   LayerBuild build{&main, s.src_vocab, s.gloss_vocab, 151};
   auto model = build_layer_as<ProgressiveTransformer>(root.section("model"), build, "");
-  main.finalize(d, 71);
-  perturb_trivial_params({&main}, 73);
+  main.finalize(d, 71 + seed_offset());
+  perturb_trivial_params({&main}, (uint32_t)(73 + seed_offset()));
 
   Tape tape(d);
   tape.set_training(true);
