@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <catch2/catch.hpp>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -73,12 +74,16 @@ std::string torch_python() {
   return "";
 }
 
-/// Runs a command, echoes its output (so ctest's log shows the peer's report), returns its status.
-int run_echo(const std::string& cmd) {
+/// Runs a command, echoes its output (so ctest's log shows the peer's report) into `out` too,
+/// returns its exit status.
+int run_echo(const std::string& cmd, std::string& out) {
   FILE* pipe = popen((cmd + " 2>&1").c_str(), "r");
   REQUIRE(pipe);
   char buf[4096];
-  while (size_t n = fread(buf, 1, sizeof buf, pipe)) fwrite(buf, 1, n, stdout);
+  while (size_t n = fread(buf, 1, sizeof buf, pipe)) {
+    fwrite(buf, 1, n, stdout);
+    out.append(buf, n);
+  }
   std::fflush(stdout);
   int status = pclose(pipe);
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -216,13 +221,22 @@ void write_config(const ConfigNode& root, const fs::path& path) {
 
 void write_meta(const fs::path& path, const nlohmann::json& meta) { std::ofstream(path) << meta.dump(2) << "\n"; }
 
-void run_peer(const std::string& python, const fs::path& dir) {
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void run_peer(const std::string& python, const fs::path& dir, std::chrono::steady_clock::time_point t0) {
+  std::printf("C++ side (build, forward, backward, decode, dump): %.1f s\n", seconds_since(t0));
+  const auto t1 = std::chrono::steady_clock::now();
   const std::string cmd = python + " " + MOMP_SOURCE_DIR + "/experiments/peers/momp_torch.py check --config " +
                           (dir / "config.yaml").string() + " --dump " + dir.string();
   std::printf("running: %s\n", cmd.c_str());
-  const int rc = run_echo(cmd);
+  std::string out;
+  const int rc = run_echo(cmd, out);
   INFO("peer command: " << cmd);
   REQUIRE(rc == 0);
+  CHECK(out.find("PARITY OK") != std::string::npos);
+  std::printf("peer: %.1f s\n", seconds_since(t1));
 }
 
 }  // namespace
@@ -233,11 +247,13 @@ TEST_CASE("PyTorch parity: MOMP T2P losses, gradients and greedy decode on the 1
   const std::string python = torch_python();
   if (python.empty()) MOMP_SKIP("PyTorch parity needs python3 with torch, numpy and yaml (python3-torch)");
   Device& d = test_device();
+  const auto t0 = std::chrono::steady_clock::now();
   ParityDir dir("momp");
   ConfigNode root = parity_config("momp_t2p.yaml", shared, true, {});
   write_config(root, dir.path / "config.yaml");
   // Vocabularies of the full PHOENIX14T train split (every sample word and gloss is in it).
   SampleBatch s = sample_batch(d, root, shared + "/phoenix14t/train");
+  REQUIRE(s.B == 15);
 
   ParamGroup main("main"), gating("gating");
   LayerBuild build{&main, s.src_vocab, s.gloss_vocab, 151, &gating};
@@ -291,7 +307,7 @@ TEST_CASE("PyTorch parity: MOMP T2P losses, gradients and greedy decode on the 1
               {"reg_loss", "mse, mask nonzero, normalisation pt"}, {"ctc_reduction", "mean"},
               {"decode", {{"timing", "free"}, {"steps", kDecodeSteps}, {"seed", "trg_input[:, 0]"}}},
               {"vocabularies", shared + "/phoenix14t/train"}});
-  run_peer(python, dir.path);
+  run_peer(python, dir.path, t0);
 }
 
 TEST_CASE("PyTorch parity: PT T2P loss, gradients and greedy decode on the 15 sample sequences",
@@ -300,10 +316,12 @@ TEST_CASE("PyTorch parity: PT T2P loss, gradients and greedy decode on the 15 sa
   const std::string python = torch_python();
   if (python.empty()) MOMP_SKIP("PyTorch parity needs python3 with torch, numpy and yaml (python3-torch)");
   Device& d = test_device();
+  const auto t0 = std::chrono::steady_clock::now();
   ParityDir dir("pt");
   ConfigNode root = parity_config("pt_t2p.yaml", shared, false, {});
   write_config(root, dir.path / "config.yaml");
   SampleBatch s = sample_batch(d, root, shared + "/phoenix14t/train");
+  REQUIRE(s.B == 15);
 
   ParamGroup main("main");
   LayerBuild build{&main, s.src_vocab, s.gloss_vocab, 151};
@@ -343,5 +361,5 @@ TEST_CASE("PyTorch parity: PT T2P loss, gradients and greedy decode on the 15 sa
               {"src_pad", s.src_pad}, {"reg_loss", "mse, mask nonzero, normalisation pt"},
               {"decode", {{"timing", "free"}, {"steps", kDecodeSteps}, {"seed", "trg_input[:, 0]"}}},
               {"vocabularies", shared + "/phoenix14t/train"}});
-  run_peer(python, dir.path);
+  run_peer(python, dir.path, t0);
 }
