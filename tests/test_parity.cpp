@@ -65,10 +65,13 @@ uint64_t seed_offset() {
   return s ? std::strtoull(s, nullptr, 10) * 1000 : 0;
 }
 
-/// The first of python3, /usr/bin/python3 that imports torch, numpy and yaml; "" if none.
+/// $MOMP_PARITY_PYTHON if set (a venv with a PyPI torch wheel), else the first of python3,
+/// /usr/bin/python3 that imports torch, numpy and yaml; "" if none does.
 std::string torch_python() {
-  for (const char* py : {"python3", "/usr/bin/python3"}) {
-    std::string cmd = std::string(py) + " -c 'import torch, numpy, yaml' >/dev/null 2>&1";
+  std::vector<std::string> candidates = {"python3", "/usr/bin/python3"};
+  if (const char* chosen = std::getenv("MOMP_PARITY_PYTHON")) candidates = {chosen};
+  for (const std::string& py : candidates) {
+    std::string cmd = py + " -c 'import torch, numpy, yaml' >/dev/null 2>&1";
     if (std::system(cmd.c_str()) == 0) return py;
   }
   return "";
