@@ -27,6 +27,9 @@
 namespace fs = std::filesystem;
 using namespace momp;
 using namespace momp::metrics;
+using momp::test::quoted;
+using momp::test::run_command;
+using momp::test::RunResult;
 using Lines = std::vector<std::string>;
 
 namespace {
@@ -62,31 +65,8 @@ struct TempDir {
   }
 };
 
-struct RunResult {
-  int status = -1;
-  std::string output;
-};
-
-/// Runs a shell command, returning its exit status and its stdout (+ stderr if redirected).
-RunResult run(const std::string& command) {
-  RunResult r;
-  FILE* pipe = ::popen(command.c_str(), "r");
-  REQUIRE(pipe != nullptr);
-  char buf[4096];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, pipe)) > 0) r.output.append(buf, n);
-  const int raw = ::pclose(pipe);
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  return r;
-}
-
-std::string quoted(const std::string& s) {
-  REQUIRE(s.find('\'') == std::string::npos);
-  return "'" + s + "'";
-}
-
 RunResult momp_score(const std::string& hyp, const std::string& ref, bool gloss = false) {
-  return run(quoted(MOMP_BINARY) + " score --hyp " + quoted(hyp) + " --ref " + quoted(ref) +
+  return run_command(quoted(MOMP_BINARY) + " score --hyp " + quoted(hyp) + " --ref " + quoted(ref) +
              (gloss ? " --gloss" : "") + " 2>&1");
 }
 

@@ -131,14 +131,11 @@ TEST_CASE("the paper's MOMP T2P config has the count SPEC 5.8's formula predicts
 
 TEST_CASE("momp describe prints the total the formula gives for the real vocabularies", "[models][cli]") {
   MOMP_REQUIRE_SHARED_DATA(shared);
-  std::string cmd = std::string(MOMP_BINARY) + " describe " + MOMP_SOURCE_DIR +
-                    "/configs/momp_t2p.yaml --set data.train=" + shared + "/phoenix14t/train 2>&1";
-  FILE* pipe = popen(cmd.c_str(), "r");
-  REQUIRE(pipe);
-  std::string out;
-  char buf[4096];
-  while (size_t n = fread(buf, 1, sizeof buf, pipe)) out.append(buf, n);
-  CHECK(pclose(pipe) == 0);
+  const momp::test::RunResult r = momp::test::run_command(
+      std::string(MOMP_BINARY) + " describe " + MOMP_SOURCE_DIR + "/configs/momp_t2p.yaml --set data.train=" +
+      shared + "/phoenix14t/train 2>&1");
+  const std::string& out = r.output;
+  CHECK(r.status == 0);
   INFO(out);
   // The shared PHOENIX14T train split: 2888 words + 4 specials, 1086 cleaned glosses + 3.
   CHECK(out.find("vocabularies: source 2892, gloss 1089") != std::string::npos);

@@ -2,6 +2,8 @@
 #pragma once
 #include <catch2/catch.hpp>
 
+#include <sys/wait.h>
+
 #include <cstdio>
 #include <filesystem>
 #include <string>
@@ -12,6 +14,30 @@ namespace momp::test {
 inline std::string shared_data_dir() {
   std::filesystem::path p(MOMP_SHARED_DATA_DIR);
   return std::filesystem::is_directory(p) ? p.lexically_normal().string() : std::string();
+}
+
+struct RunResult {
+  int status = -1;     ///< exit status, -1 when killed by a signal
+  std::string output;  ///< stdout (and stderr when the command redirects it)
+};
+
+/// Runs a shell command (a CLI test's `momp ...`), returning its exit status and output.
+inline RunResult run_command(const std::string& command) {
+  RunResult r;
+  FILE* pipe = ::popen(command.c_str(), "r");
+  REQUIRE(pipe != nullptr);
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, pipe)) > 0) r.output.append(buf, n);
+  const int raw = ::pclose(pipe);
+  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  return r;
+}
+
+/// Single-quotes a path for run_command.
+inline std::string quoted(const std::string& s) {
+  REQUIRE(s.find('\'') == std::string::npos);
+  return "'" + s + "'";
 }
 
 }  // namespace momp::test
