@@ -1,10 +1,17 @@
 // MOMP decoding: the cached decoder + cached experts and gating equal the full model run on
 // the growing prefix, in both timing modes (blend and argmax mixtures).
+#include <unistd.h>
+
 #include <catch2/catch.hpp>
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
 
 #include "core/opcase.hpp"
 #include "experiments/decode/momp_step.hpp"
 #include "tests/test_device.hpp"
+#include "tests/test_support.hpp"
 
 using namespace momp;
 using momp::test::test_device;
@@ -62,4 +69,45 @@ TEST_CASE("cached MOMP decoding equals full-prefix recomputation", "[decode][moe
       CHECK(r.ok);
     }
   }
+}
+
+TEST_CASE("momp bench decode times the cached and full-prefix step models of a config", "[decode][cli]") {
+  namespace fs = std::filesystem;
+  using momp::test::quoted;
+  using momp::test::run_command;
+  const fs::path dir = fs::temp_directory_path() / ("momp_bench_decode_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string config = (dir / "tiny_momp.yaml").string(), json = (dir / "bench.json").string();
+  std::ofstream(config) << tiny_momp_yaml("blend");
+  const std::string bench = quoted(MOMP_BINARY) + " bench decode --config " + quoted(config) +
+                            " --batch 2 --frames 5 --src-tokens 4 --src-vocab 11 --gloss-vocab 7 --quick";
+  for (const std::string timing : {"gt", "free"}) {
+    INFO("timing " << timing);
+    const momp::test::RunResult r =
+        run_command(bench + " --prefix --timing " + timing + " --json " + quoted(json) + " 2>&1");
+    INFO(r.output);
+    REQUIRE(r.status == 0);
+    std::ifstream in(json);
+    std::vector<nlohmann::json> lines;
+    for (std::string line; std::getline(in, line);) lines.push_back(nlohmann::json::parse(line));
+    REQUIRE(lines.size() == 2);
+    CHECK(lines[0]["step_model"] == "cached");
+    CHECK(lines[1]["step_model"] == "prefix");
+    for (const auto& j : lines) {
+      CHECK(j["steps"] == 5);
+      CHECK(j["timing"] == timing);
+      CHECK(j["host_syncs"] == 0);  // 5 steps < sync_every: the loop reads nothing back
+      CHECK(j["median_ms"].get<double>() > 0.0);
+    }
+    // The cache runs the encoder once in begin(); the prefix model re-runs the whole model.
+    CHECK(lines[0]["launches"].get<uint64_t>() < lines[1]["launches"].get<uint64_t>());
+  }
+  // Options of another mode and the missing train benchmark are errors, not silent no-ops.
+  CHECK(run_command(bench + " --filter gemm 2>&1").status == 2);
+  CHECK(run_command(quoted(MOMP_BINARY) + " bench kernels --batch 2 2>&1").status == 2);
+  CHECK(run_command(quoted(MOMP_BINARY) + " bench train 2>&1").status == 2);
+  const momp::test::RunResult bad = run_command(bench + " --set model.type=linear 2>&1");
+  CHECK(bad.status > 0);  // a ConfigError, not a crash
+  std::error_code ec;
+  fs::remove_all(dir, ec);
 }

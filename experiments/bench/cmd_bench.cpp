@@ -3,7 +3,7 @@
 // runs to a minimum time and count; wall time (run() + finish) and device time (profiling
 // markers); GFLOPS / GB/s as % of peaks measured in the same run (kernels/peak.cl); and, where
 // the case has one, the peer (OpenBLAS for GEMM) on the same data with the throughput ratio.
-// `train` and `decode` come with the models (issue 6).
+// `decode` is experiments/bench/bench_decode.cpp; `train` comes with the trainer.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -19,14 +19,14 @@
 
 #include "core/device.hpp"
 #include "core/opcase.hpp"
+#include "experiments/bench/bench_decode.hpp"
+#include "experiments/bench/bench_util.hpp"
 #include "experiments/bench/openblas_peer.hpp"
 #include "experiments/bench/peak.hpp"
 #include "experiments/cli/command.hpp"
 
 namespace momp {
 namespace {
-
-using clock_type = std::chrono::steady_clock;
 
 struct BenchOptions {
   std::string mode;
@@ -38,70 +38,11 @@ struct BenchOptions {
   std::string json_path;
 };
 
-struct Stats {
-  size_t runs = 0;
-  double min = 0, median = 0, mean = 0, stddev = 0;
-};
-
-Stats stats_of(std::vector<double> v) {
-  Stats s;
-  s.runs = v.size();
-  if (v.empty()) return s;
-  std::sort(v.begin(), v.end());
-  s.min = v.front();
-  s.median = v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
-  s.mean = std::accumulate(v.begin(), v.end(), 0.0) / v.size();
-  double ss = 0;
-  for (double x : v) ss += (x - s.mean) * (x - s.mean);
-  s.stddev = v.size() > 1 ? std::sqrt(ss / (v.size() - 1)) : 0.0;
-  return s;
-}
-
-double ms_since(clock_type::time_point t0) {
-  return std::chrono::duration<double, std::milli>(clock_type::now() - t0).count();
-}
-
-/// `git describe` of the source tree at run time (the tree is shared, so "-dirty" is likely).
-std::string source_commit() {
-  std::string cmd = std::string("git -C '") + MOMP_SOURCE_DIR +
-                    "' describe --always --dirty --abbrev=12 2>/dev/null";
-  std::string out;
-  if (FILE* p = popen(cmd.c_str(), "r")) {
-    char buf[128];
-    while (fgets(buf, sizeof buf, p)) out += buf;
-    pclose(p);
-  }
-  while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
-  return out.empty() ? "unknown" : out;
-}
-
-/// PoCL's worker-thread count: POCL_MAX_PTHREAD_COUNT when set, else one per compute unit.
-int pocl_threads(std::string* how) {
-  if (const char* v = std::getenv("POCL_MAX_PTHREAD_COUNT"); v && std::atoi(v) > 0) {
-    *how = std::string("POCL_MAX_PTHREAD_COUNT=") + v;
-    return std::atoi(v);
-  }
-  *how = "POCL_MAX_PTHREAD_COUNT unset (PoCL uses one thread per core)";
-  return (int)std::max(1u, std::thread::hardware_concurrency());
-}
-
 bool selected(const std::string& name, const std::vector<std::string>& filters) {
   if (filters.empty()) return true;
   for (const auto& f : filters)
     if (name.find(f) != std::string::npos) return true;
   return false;
-}
-
-// Runs `once` until both the minimum time and the minimum count are reached; returns ms per run.
-template <class F>
-std::vector<double> timed_runs(F once, double min_time_s, int min_runs) {
-  std::vector<double> ms;
-  const auto start = clock_type::now();
-  while ((int)ms.size() < min_runs || ms_since(start) < 1000.0 * min_time_s) {
-    ms.push_back(once());
-    if (ms.size() >= 100000) break;
-  }
-  return ms;
 }
 
 struct PeerTotals {
@@ -151,7 +92,7 @@ int run_kernels(const BenchOptions& o) {
       ++ran;
       c->setup(*device);
       device->finish();
-      auto t0 = clock_type::now();
+      auto t0 = bench_clock::now();
       c->run();
       device->finish();
       const double first_ms = ms_since(t0);
@@ -162,7 +103,7 @@ int run_kernels(const BenchOptions& o) {
       std::vector<double> dev_ms;
       std::vector<double> wall = timed_runs(
           [&] {
-            auto w0 = clock_type::now();
+            auto w0 = bench_clock::now();
             cl_event m0 = device->marker();
             c->run();
             cl_event m1 = device->marker();
@@ -188,7 +129,7 @@ int run_kernels(const BenchOptions& o) {
           for (int i = 0; i < warmup; ++i) c->run_peer();
           ps = stats_of(timed_runs(
               [&] {
-                auto p0 = clock_type::now();
+                auto p0 = bench_clock::now();
                 c->run_peer();
                 return ms_since(p0);
               },
@@ -253,31 +194,61 @@ int run_kernels(const BenchOptions& o) {
 
 std::function<int()> setup_bench(CLI::App& sub) {
   auto o = std::make_shared<BenchOptions>();
+  auto dec = std::make_shared<DecodeBenchOptions>();
   sub.add_option("what", o->mode, "kernels | train | decode")
       ->required()
       ->check(CLI::IsMember({"kernels", "train", "decode"}));
-  sub.add_option("--filter", o->filters,
-                 "run only cases whose 'family(params)' contains this text (repeatable)");
-  sub.add_option("--min-time", o->min_time, "minimum seconds of timed runs per case")
-      ->capture_default_str();
+  // Timing options of every mode.
+  sub.add_option("--min-time", o->min_time, "minimum seconds of timed runs per case")->capture_default_str();
   sub.add_option("--min-runs", o->min_runs, "minimum timed runs per case")->capture_default_str();
   sub.add_option("--warmup", o->warmup, "untimed runs after the first call")->capture_default_str();
   sub.add_flag("--quick", o->quick, "short runs: 1 warm-up, >= 3 runs, >= 0.1 s");
   sub.add_option("--json", o->json_path, "also write one JSON object per case to this file");
-  return [o] {
-    if (o->mode != "kernels") {
-      std::fprintf(stderr,
-                   "momp bench %s: not implemented yet: the training/decode benchmarks come with "
-                   "the models (issue 6)\n",
-                   o->mode.c_str());
+  // kernels only.
+  CLI::Option* filter = sub.add_option(
+      "--filter", o->filters, "kernels: run only cases whose 'family(params)' contains this text (repeatable)");
+  // decode only.
+  std::vector<CLI::Option*> decode_only = {
+      sub.add_option("--config", dec->configs,
+                     "decode: experiment YAML (repeatable; default configs/momp_t2p.yaml and configs/pt_t2p.yaml)"),
+      sub.add_option("--set", dec->sets, "decode: override a key in each config (value parsed as YAML)"),
+      sub.add_option("--batch", dec->batch, "decode: sentences decoded together")->capture_default_str(),
+      sub.add_option("--frames", dec->frames, "decode: steps per sentence")->capture_default_str(),
+      sub.add_option("--src-tokens", dec->src_tokens, "decode: source tokens per sentence")->capture_default_str(),
+      sub.add_option("--src-vocab", dec->src_vocab, "decode: source vocabulary size")->capture_default_str(),
+      sub.add_option("--gloss-vocab", dec->gloss_vocab, "decode: CTC vocabulary size")->capture_default_str(),
+      sub.add_option("--timing", dec->timing, "decode: gt | free")
+          ->check(CLI::IsMember({"gt", "free"}))
+          ->capture_default_str(),
+      sub.add_flag("--prefix", dec->prefix, "decode: also time the full-prefix recomputation (PT's search.py)")};
+  return [o, dec, filter, decode_only] {
+    const auto misuse = [&](const CLI::Option* opt) {
+      std::fprintf(stderr, "momp bench %s: %s applies to another mode (see momp bench --help)\n",
+                   o->mode.c_str(), opt->get_name().c_str());
       return 2;
+    };
+    if (o->mode != "kernels" && filter->count()) return misuse(filter);
+    if (o->mode != "decode")
+      for (const CLI::Option* opt : decode_only)
+        if (opt->count()) return misuse(opt);
+    if (o->mode == "kernels") return run_kernels(*o);
+    if (o->mode == "decode") {
+      if (dec->configs.empty()) dec->configs = {"configs/momp_t2p.yaml", "configs/pt_t2p.yaml"};
+      dec->min_time = o->quick ? 0.1 : o->min_time;
+      dec->min_runs = o->quick ? 3 : o->min_runs;
+      dec->warmup = o->quick ? 1 : o->warmup;
+      dec->json_path = o->json_path;
+      return run_decode_bench(*dec);
     }
-    return run_kernels(*o);
+    std::fprintf(stderr,
+                 "momp bench train: not implemented yet: the training-step benchmark comes with the "
+                 "trainer (the BCD training issue); `momp bench kernels` and `momp bench decode` exist\n");
+    return 2;
   };
 }
 
 MOMP_REGISTER(Command, "bench",
-              Command{70, "Benchmarks: kernels (op cases vs peaks and peers); train/decode later",
+              Command{70, "Benchmarks: kernels (op cases vs peaks and peers), decode (greedy decoding); train later",
                       setup_bench});
 
 }  // namespace

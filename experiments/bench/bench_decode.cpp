@@ -1,0 +1,143 @@
+// The model's weights are its Xavier initialisation: decoding speed does not depend on trained
+// values in gt timing (every sentence runs `frames` steps), and free timing here never stops
+// early (stop threshold 2), so both modes run exactly `frames` steps per sentence.
+#include "experiments/bench/bench_decode.hpp"
+
+#include <cstdio>
+#include <fstream>
+#include <memory>
+
+#include <nlohmann/json.hpp>
+
+#include "core/config.hpp"
+#include "core/layer.hpp"
+#include "core/opcase.hpp"
+#include "experiments/bench/bench_util.hpp"
+#include "experiments/cli/command.hpp"
+#include "experiments/decode/momp_step.hpp"
+#include "layers/momp_model.hpp"
+#include "layers/progressive_transformer.hpp"
+
+namespace momp {
+namespace {
+
+constexpr size_t kFrameSize = 151;
+
+/// Random source ids (no specials but the final </s>) and random frames whose counter runs
+/// t / frames, as the data gives it.
+ModelBatch random_batch(Device& d, const DecodeBenchOptions& o) {
+  HostRng rng(7);
+  const size_t B = o.batch, S = o.src_tokens, T = o.frames;
+  std::vector<int32_t> src(B * S);
+  for (size_t i = 0; i < B * S; ++i)
+    src[i] = i % S == S - 1 ? 3 : 4 + (int32_t)(rng.next() % (o.src_vocab - 4));
+  std::vector<float> trg = rng.uniform_vector(B * T * kFrameSize, -0.5, 0.5);
+  for (size_t b = 0; b < B; ++b)
+    for (size_t t = 0; t < T; ++t) trg[(b * T + t) * kFrameSize + kFrameSize - 1] = (float)t / (float)T;
+  ModelBatch batch;
+  batch.src = Tensor::from_host_i32(d, {B, S}, src);
+  batch.src_lengths = Tensor::from_host_i32(d, {B}, std::vector<int32_t>(B, (int32_t)S));
+  batch.trg_input = Tensor::from_host(d, {B, T, kFrameSize}, trg);
+  batch.trg_lengths = Tensor::from_host_i32(d, {B}, std::vector<int32_t>(B, (int32_t)T));
+  return batch;
+}
+
+struct BuiltModel {
+  ParamGroup main{"main"}, gating{"gating"};
+  std::unique_ptr<Layer> layer;
+  std::vector<std::pair<std::string, std::unique_ptr<StepModel>>> step_models;
+};
+
+std::unique_ptr<BuiltModel> build_model(Device& d, const std::string& config, const DecodeBenchOptions& o) {
+  ConfigNode root = ConfigNode::load_file(config);
+  for (const auto& s : o.sets) root.apply_override(s);
+  auto m = std::make_unique<BuiltModel>();
+  LayerBuild build{&m->main, o.src_vocab, o.gloss_vocab, kFrameSize, &m->gating};
+  m->layer = build_layer(root.section("model"), build, "");
+  m->main.finalize(d, 1);
+  m->gating.finalize(d, 2);
+  if (auto* momp = dynamic_cast<MompModel*>(m->layer.get())) {
+    const MixtureRun run = momp->mixture().default_run();
+    m->step_models.emplace_back("cached", std::make_unique<CachedMompStepModel>(*momp, run));
+    if (o.prefix) m->step_models.emplace_back("prefix", std::make_unique<PrefixMompStepModel>(*momp, run));
+  } else if (auto* pt = dynamic_cast<ProgressiveTransformer*>(m->layer.get())) {
+    m->step_models.emplace_back("cached", std::make_unique<CachedPTStepModel>(*pt));
+    if (o.prefix) m->step_models.emplace_back("prefix", std::make_unique<PrefixPTStepModel>(*pt));
+  } else {
+    throw ConfigError(config + ": model.type '" + m->layer->type() +
+                      "' has no decoder (choices: momp, progressive_transformer)");
+  }
+  return m;
+}
+
+}  // namespace
+
+int run_decode_bench(const DecodeBenchOptions& o) {
+  if (o.batch < 1 || o.frames < 1 || o.src_tokens < 1)
+    throw ConfigError("momp bench decode: --batch, --frames and --src-tokens must be >= 1");
+  if (o.src_vocab < 5) throw ConfigError("momp bench decode: --src-vocab must be >= 5 (4 specials + a word)");
+  std::string threads_how;
+  const int threads = pocl_threads(&threads_how);
+  std::shared_ptr<Device> device = cli_device();
+  const std::string commit = source_commit();
+  GreedyOptions greedy;
+  greedy.timing = parse_timing(o.timing);
+  greedy.max_output_length = o.frames;
+  greedy.stop_threshold = 2.0f;  // free: never stop early, so every run does `frames` steps
+
+  std::ofstream json;
+  if (!o.json_path.empty()) {
+    json.open(o.json_path);
+    if (!json) throw ConfigError("--json: cannot write " + o.json_path);
+  }
+  std::printf("device: %s\n", device->info().summary().c_str());
+  std::printf("threads: %s | commit %s\n", threads_how.c_str(), commit.c_str());
+  std::printf("decode: batch %zu, %zu steps, %zu source tokens, timing %s, vocab %zu/%zu; "
+              "%d warm-up, then >= %d runs and >= %.2f s; untrained (Xavier) weights\n\n",
+              o.batch, o.frames, o.src_tokens, o.timing.c_str(), o.src_vocab, o.gloss_vocab, o.warmup,
+              o.min_runs, o.min_time);
+  std::fflush(stdout);
+
+  ModelBatch batch = random_batch(*device, o);
+  for (const std::string& config : o.configs) {
+    auto model = build_model(*device, config, o);
+    const size_t params = model->main.count() + model->gating.count();
+    for (auto& [kind, step_model] : model->step_models) {
+      GreedyResult last;
+      auto once = [&] {
+        const auto t0 = bench_clock::now();
+        last = greedy_decode(*step_model, batch, greedy);
+        device->finish();
+        return ms_since(t0);
+      };
+      const double first_ms = once();  // includes kernel compiles
+      for (int i = 0; i < o.warmup; ++i) once();
+      const Stats s = stats_of(timed_runs(once, o.min_time, o.min_runs));
+      const double steps = (double)last.steps;
+      const double per_step = s.median / steps;
+      const double fps = 1000.0 * (double)o.batch * steps / s.median;
+      std::printf("%-28s %-6s params=%zu  runs=%zu  first=%.0f ms  median=%.1f ms  min=%.1f  "
+                  "%.3f ms/step  %.0f frames/s  launches/step=%.1f  host syncs=%llu  allocations=%llu\n",
+                  config.c_str(), kind.c_str(), params, s.runs, first_ms, s.median, s.min, per_step, fps,
+                  (double)last.loop.launches / steps, (unsigned long long)last.loop.host_syncs,
+                  (unsigned long long)last.loop.buffer_allocations);
+      std::fflush(stdout);
+      if (json) {
+        nlohmann::json j = {{"bench", "decode"}, {"config", config}, {"step_model", kind},
+                            {"timing", o.timing}, {"batch", o.batch}, {"steps", last.steps},
+                            {"src_tokens", o.src_tokens}, {"params", params},
+                            {"device", device->info().name}, {"driver", device->info().driver},
+                            {"commit", commit}, {"threads", threads}, {"warmup", o.warmup},
+                            {"runs", s.runs}, {"first_call_ms", first_ms}, {"min_ms", s.min},
+                            {"median_ms", s.median}, {"mean_ms", s.mean}, {"stddev_ms", s.stddev},
+                            {"ms_per_step", per_step}, {"frames_per_s", fps},
+                            {"launches", last.loop.launches}, {"host_syncs", last.loop.host_syncs},
+                            {"buffer_allocations", last.loop.buffer_allocations}};
+        json << j.dump() << "\n";
+      }
+    }
+  }
+  return 0;
+}
+
+}  // namespace momp

@@ -1,0 +1,52 @@
+#include "experiments/bench/bench_util.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <numeric>
+#include <thread>
+
+namespace momp {
+
+Stats stats_of(std::vector<double> v) {
+  Stats s;
+  s.runs = v.size();
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  s.min = v.front();
+  s.median = v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+  s.mean = std::accumulate(v.begin(), v.end(), 0.0) / v.size();
+  double ss = 0;
+  for (double x : v) ss += (x - s.mean) * (x - s.mean);
+  s.stddev = v.size() > 1 ? std::sqrt(ss / (v.size() - 1)) : 0.0;
+  return s;
+}
+
+double ms_since(bench_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(bench_clock::now() - t0).count();
+}
+
+std::string source_commit() {
+  std::string cmd = std::string("git -C '") + MOMP_SOURCE_DIR +
+                    "' describe --always --dirty --abbrev=12 2>/dev/null";
+  std::string out;
+  if (FILE* p = popen(cmd.c_str(), "r")) {
+    char buf[128];
+    while (fgets(buf, sizeof buf, p)) out += buf;
+    pclose(p);
+  }
+  while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
+  return out.empty() ? "unknown" : out;
+}
+
+int pocl_threads(std::string* how) {
+  if (const char* v = std::getenv("POCL_MAX_PTHREAD_COUNT"); v && std::atoi(v) > 0) {
+    *how = std::string("POCL_MAX_PTHREAD_COUNT=") + v;
+    return std::atoi(v);
+  }
+  *how = "POCL_MAX_PTHREAD_COUNT unset (PoCL uses one thread per core)";
+  return (int)std::max(1u, std::thread::hardware_concurrency());
+}
+
+}  // namespace momp
