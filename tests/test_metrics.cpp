@@ -3,7 +3,6 @@
 // `momp score` command run as a process.
 #include <catch2/catch.hpp>
 
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cmath>

@@ -5,7 +5,6 @@
 // every parameter after backward of the total loss and a 120-frame greedy decode) into a temp
 // dir, then runs the peer on it; the peer recomputes everything in float64 and fails on a
 // relative error above 1e-4. Skipped (visibly) without ../shared/data or without torch.
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <catch2/catch.hpp>
@@ -75,21 +74,6 @@ std::string torch_python() {
     if (std::system(cmd.c_str()) == 0) return py;
   }
   return "";
-}
-
-/// Runs a command, echoes its output (so ctest's log shows the peer's report) into `out` too,
-/// returns its exit status.
-int run_echo(const std::string& cmd, std::string& out) {
-  FILE* pipe = popen((cmd + " 2>&1").c_str(), "r");
-  REQUIRE(pipe);
-  char buf[4096];
-  while (size_t n = fread(buf, 1, sizeof buf, pipe)) {
-    fwrite(buf, 1, n, stdout);
-    out.append(buf, n);
-  }
-  std::fflush(stdout);
-  int status = pclose(pipe);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
 std::vector<float> as_float(const std::vector<int32_t>& v) { return std::vector<float>(v.begin(), v.end()); }
@@ -234,11 +218,12 @@ void run_peer(const std::string& python, const fs::path& dir, std::chrono::stead
   const std::string cmd = python + " " + MOMP_SOURCE_DIR + "/experiments/peers/momp_torch.py check --config " +
                           (dir / "config.yaml").string() + " --dump " + dir.string();
   std::printf("running: %s\n", cmd.c_str());
-  std::string out;
-  const int rc = run_echo(cmd, out);
+  const momp::test::RunResult peer = momp::test::run_command(cmd + " 2>&1");
+  std::fwrite(peer.output.data(), 1, peer.output.size(), stdout);  // the peer's report, for ctest's log
+  std::fflush(stdout);
   INFO("peer command: " << cmd);
-  REQUIRE(rc == 0);
-  CHECK(out.find("PARITY OK") != std::string::npos);
+  REQUIRE(peer.status == 0);
+  CHECK(peer.output.find("PARITY OK") != std::string::npos);
   std::printf("peer: %.1f s\n", seconds_since(t1));
 }
 

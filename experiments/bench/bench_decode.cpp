@@ -12,8 +12,9 @@
 #include "core/config.hpp"
 #include "core/layer.hpp"
 #include "core/opcase.hpp"
-#include "experiments/bench/bench_util.hpp"
 #include "experiments/cli/command.hpp"
+#include "experiments/data/corpus.hpp"
+#include "experiments/data/vocabulary.hpp"
 #include "experiments/decode/momp_step.hpp"
 #include "layers/momp_model.hpp"
 #include "layers/progressive_transformer.hpp"
@@ -21,16 +22,23 @@
 namespace momp {
 namespace {
 
-constexpr size_t kFrameSize = 151;
+constexpr size_t kFrameSize = kFrameValues;
+
+/// The source layout's specials (SPEC 2.1), which the random ids avoid but for the final </s>.
+const Vocabulary& source_specials() {
+  static const Vocabulary v = Vocabulary::build(Vocabulary::Kind::source, {});
+  return v;
+}
 
 /// Random source ids (no specials but the final </s>) and random frames whose counter runs
 /// t / frames, as the data gives it.
 ModelBatch random_batch(Device& d, const DecodeBenchOptions& o) {
   HostRng rng(7);
   const size_t B = o.batch, S = o.src_tokens, T = o.frames;
+  const size_t words = source_specials().size();  // the first word's id
   std::vector<int32_t> src(B * S);
   for (size_t i = 0; i < B * S; ++i)
-    src[i] = i % S == S - 1 ? 3 : 4 + (int32_t)(rng.next() % (o.src_vocab - 4));
+    src[i] = i % S == S - 1 ? source_specials().eos() : (int32_t)(words + rng.next() % (o.src_vocab - words));
   std::vector<float> trg = rng.uniform_vector(B * T * kFrameSize, -0.5, 0.5);
   for (size_t b = 0; b < B; ++b)
     for (size_t t = 0; t < T; ++t) trg[(b * T + t) * kFrameSize + kFrameSize - 1] = (float)t / (float)T;
@@ -75,31 +83,28 @@ std::unique_ptr<BuiltModel> build_model(Device& d, const std::string& config, co
 int run_decode_bench(const DecodeBenchOptions& o) {
   if (o.batch < 1 || o.frames < 1 || o.src_tokens < 1)
     throw ConfigError("momp bench decode: --batch, --frames and --src-tokens must be >= 1");
-  if (o.src_vocab < 5) throw ConfigError("momp bench decode: --src-vocab must be >= 5 (4 specials + a word)");
-  std::string threads_how;
-  const int threads = pocl_threads(&threads_how);
+  if (o.src_vocab <= source_specials().size())
+    throw ConfigError("momp bench decode: --src-vocab must be > " + std::to_string(source_specials().size()) +
+                      " (the specials and at least one word)");
+  const BenchContext context = bench_context();
   std::shared_ptr<Device> device = cli_device();
-  const std::string commit = source_commit();
+  const RunTiming run = o.run.resolved();
+  const std::vector<std::string>& configs = o.configs.empty() ? kDefaultDecodeConfigs : o.configs;
   GreedyOptions greedy;
   greedy.timing = parse_timing(o.timing);
   greedy.max_output_length = o.frames;
   greedy.stop_threshold = 2.0f;  // free: never stop early, so every run does `frames` steps
 
-  std::ofstream json;
-  if (!o.json_path.empty()) {
-    json.open(o.json_path);
-    if (!json) throw ConfigError("--json: cannot write " + o.json_path);
-  }
-  std::printf("device: %s\n", device->info().summary().c_str());
-  std::printf("threads: %s | commit %s\n", threads_how.c_str(), commit.c_str());
+  std::ofstream json = open_json_lines(o.json_path);
+  print_bench_header(*device, context);
   std::printf("decode: batch %zu, %zu steps, %zu source tokens, timing %s, vocab %zu/%zu; "
               "%d warm-up, then >= %d runs and >= %.2f s; untrained (Xavier) weights\n\n",
-              o.batch, o.frames, o.src_tokens, o.timing.c_str(), o.src_vocab, o.gloss_vocab, o.warmup,
-              o.min_runs, o.min_time);
+              o.batch, o.frames, o.src_tokens, o.timing.c_str(), o.src_vocab, o.gloss_vocab, run.warmup,
+              run.min_runs, run.min_time);
   std::fflush(stdout);
 
   ModelBatch batch = random_batch(*device, o);
-  for (const std::string& config : o.configs) {
+  for (const std::string& config : configs) {
     auto model = build_model(*device, config, o);
     const size_t params = model->main.count() + model->gating.count();
     for (auto& [kind, step_model] : model->step_models) {
@@ -111,8 +116,8 @@ int run_decode_bench(const DecodeBenchOptions& o) {
         return ms_since(t0);
       };
       const double first_ms = once();  // includes kernel compiles
-      for (int i = 0; i < o.warmup; ++i) once();
-      const Stats s = stats_of(timed_runs(once, o.min_time, o.min_runs));
+      for (int i = 0; i < run.warmup; ++i) once();
+      const Stats s = stats_of(timed_runs(once, run.min_time, run.min_runs));
       const double steps = (double)last.steps;
       const double per_step = s.median / steps;
       const double fps = 1000.0 * (double)o.batch * steps / s.median;
@@ -122,17 +127,14 @@ int run_decode_bench(const DecodeBenchOptions& o) {
                   (double)last.loop.launches / steps, (unsigned long long)last.loop.host_syncs,
                   (unsigned long long)last.loop.buffer_allocations);
       std::fflush(stdout);
-      if (json) {
-        nlohmann::json j = {{"bench", "decode"}, {"config", config}, {"step_model", kind},
-                            {"timing", o.timing}, {"batch", o.batch}, {"steps", last.steps},
-                            {"src_tokens", o.src_tokens}, {"params", params},
-                            {"device", device->info().name}, {"driver", device->info().driver},
-                            {"commit", commit}, {"threads", threads}, {"warmup", o.warmup},
-                            {"runs", s.runs}, {"first_call_ms", first_ms}, {"min_ms", s.min},
-                            {"median_ms", s.median}, {"mean_ms", s.mean}, {"stddev_ms", s.stddev},
-                            {"ms_per_step", per_step}, {"frames_per_s", fps},
-                            {"launches", last.loop.launches}, {"host_syncs", last.loop.host_syncs},
-                            {"buffer_allocations", last.loop.buffer_allocations}};
+      if (json.is_open()) {
+        nlohmann::json j = bench_json(*device, context, run, s, first_ms);
+        j.update({{"bench", "decode"}, {"config", config}, {"step_model", kind},
+                  {"timing", o.timing}, {"batch", o.batch}, {"steps", last.steps},
+                  {"src_tokens", o.src_tokens}, {"params", params}, {"ms_per_step", per_step},
+                  {"frames_per_s", fps}, {"launches", last.loop.launches},
+                  {"host_syncs", last.loop.host_syncs},
+                  {"buffer_allocations", last.loop.buffer_allocations}});
         json << j.dump() << "\n";
       }
     }

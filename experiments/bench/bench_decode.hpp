@@ -4,10 +4,15 @@
 #include <string>
 #include <vector>
 
+#include "experiments/bench/bench_util.hpp"
+
 namespace momp {
 
+/// The shipped models a plain `momp bench decode` times (paths from the repository root).
+inline const std::vector<std::string> kDefaultDecodeConfigs = {"configs/momp_t2p.yaml", "configs/pt_t2p.yaml"};
+
 struct DecodeBenchOptions {
-  std::vector<std::string> configs;  ///< experiment YAMLs (model: section only)
+  std::vector<std::string> configs;  ///< experiment YAMLs (model: section only); empty: the defaults
   std::vector<std::string> sets;     ///< --set overrides applied to each config
   size_t batch = 8;                  ///< sentences decoded together
   size_t frames = 120;               ///< decoder steps per sentence
@@ -15,8 +20,7 @@ struct DecodeBenchOptions {
   size_t src_vocab = 2892, gloss_vocab = 1089;  ///< PHOENIX14T train's sizes
   std::string timing = "gt";
   bool prefix = false;  ///< also time the full-prefix reference (O(frames^2) decoder work)
-  double min_time = 0.5;
-  int min_runs = 5, warmup = 2;
+  RunTiming run;  ///< as given; the bench resolves --quick
   std::string json_path;
 };
 

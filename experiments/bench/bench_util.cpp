@@ -7,6 +7,9 @@
 #include <numeric>
 #include <thread>
 
+#include "core/device.hpp"
+#include "core/error.hpp"
+
 namespace momp {
 
 Stats stats_of(std::vector<double> v) {
@@ -21,6 +24,41 @@ Stats stats_of(std::vector<double> v) {
   for (double x : v) ss += (x - s.mean) * (x - s.mean);
   s.stddev = v.size() > 1 ? std::sqrt(ss / (v.size() - 1)) : 0.0;
   return s;
+}
+
+RunTiming RunTiming::resolved() const {
+  if (!quick) return *this;
+  return RunTiming{0.1, 3, 1, true};
+}
+
+BenchContext bench_context() {
+  BenchContext c;
+  c.threads = pocl_threads(&c.threads_how);
+  c.commit = source_commit();
+  return c;
+}
+
+void print_bench_header(const Device& device, const BenchContext& context) {
+  std::printf("device: %s\n", device.info().summary().c_str());
+  std::printf("threads: %s | commit %s\n", context.threads_how.c_str(), context.commit.c_str());
+}
+
+nlohmann::json bench_json(const Device& device, const BenchContext& context, const RunTiming& timing,
+                          const Stats& stats, double first_call_ms) {
+  return {{"device", device.info().name}, {"driver", device.info().driver},
+          {"commit", context.commit},     {"threads", context.threads},
+          {"warmup", timing.warmup},      {"runs", stats.runs},
+          {"first_call_ms", first_call_ms}, {"min_ms", stats.min},
+          {"median_ms", stats.median},    {"mean_ms", stats.mean},
+          {"stddev_ms", stats.stddev}};
+}
+
+std::ofstream open_json_lines(const std::string& path) {
+  std::ofstream json;
+  if (path.empty()) return json;
+  json.open(path);
+  if (!json) throw ConfigError("--json: cannot write " + path);
+  return json;
 }
 
 double ms_since(bench_clock::time_point t0) {

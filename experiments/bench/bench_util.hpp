@@ -1,11 +1,17 @@
-// What every `momp bench` mode shares: run statistics, the timing loop, and the facts a
-// benchmark line must carry to be compared later (source commit, PoCL thread count).
+// What every `momp bench` mode shares: the timing options, run statistics, the timing loop,
+// and the facts a benchmark line must carry to be compared later (device, source commit, PoCL
+// thread count), printed in the header and written into every JSON line.
 #pragma once
 #include <chrono>
+#include <fstream>
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 namespace momp {
+
+class Device;
 
 using bench_clock = std::chrono::steady_clock;
 
@@ -15,6 +21,35 @@ struct Stats {
 };
 
 Stats stats_of(std::vector<double> v);
+
+/// --min-time, --min-runs, --warmup and --quick of every mode.
+struct RunTiming {
+  double min_time = 0.5;
+  int min_runs = 5;
+  int warmup = 2;
+  bool quick = false;
+  /// The values a run uses: --quick's (0.1 s, 3 runs, 1 warm-up) when it is set.
+  RunTiming resolved() const;
+};
+
+/// Where and what a benchmark runs: read once at its start.
+struct BenchContext {
+  std::string commit;       ///< source_commit()
+  int threads = 0;          ///< pocl_threads()
+  std::string threads_how;  ///< how pocl_threads() found it
+};
+BenchContext bench_context();
+
+/// The header lines every mode prints first: device, threads, commit.
+void print_bench_header(const Device& device, const BenchContext& context);
+
+/// The JSON fields every benchmark line has: device, driver, commit, threads, warmup, runs,
+/// first_call_ms and the run statistics (min_ms, median_ms, mean_ms, stddev_ms).
+nlohmann::json bench_json(const Device& device, const BenchContext& context, const RunTiming& timing,
+                          const Stats& stats, double first_call_ms);
+
+/// The --json file, or a closed stream when `path` is empty; ConfigError if it cannot be written.
+std::ofstream open_json_lines(const std::string& path);
 
 double ms_since(bench_clock::time_point t0);
 

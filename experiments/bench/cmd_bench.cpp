@@ -6,13 +6,10 @@
 // `decode` is experiments/bench/bench_decode.cpp; `train` comes with the trainer.
 #include <algorithm>
 #include <chrono>
-#include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <fstream>
 #include <map>
 #include <memory>
-#include <numeric>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -31,10 +28,7 @@ namespace {
 struct BenchOptions {
   std::string mode;
   std::vector<std::string> filters;
-  double min_time = 0.5;
-  int min_runs = 5;
-  int warmup = 2;
-  bool quick = false;
+  RunTiming run;
   std::string json_path;
 };
 
@@ -54,17 +48,14 @@ struct PeerTotals {
 int run_kernels(const BenchOptions& o) {
   // OpenBLAS before anything else: it reads OPENBLAS_CORETYPE / OPENBLAS_L2_SIZE when it is
   // loaded. It gets as many threads as PoCL.
-  std::string threads_how;
-  const int threads = pocl_threads(&threads_how);
-  const openblas::Status& blas = openblas::load(threads);
+  const BenchContext context = bench_context();
+  const openblas::Status& blas = openblas::load(context.threads);
   std::shared_ptr<Device> device = cli_device();
-  const std::string commit = source_commit();
-  const double min_time = o.quick ? 0.1 : o.min_time;
-  const int min_runs = o.quick ? 3 : o.min_runs;
-  const int warmup = o.quick ? 1 : o.warmup;
+  const RunTiming run = o.run.resolved();
+  const double min_time = run.min_time;
+  const int min_runs = run.min_runs, warmup = run.warmup;
 
-  std::printf("device: %s\n", device->info().summary().c_str());
-  std::printf("threads: %s | commit %s\n", threads_how.c_str(), commit.c_str());
+  print_bench_header(*device, context);
   std::printf("peer: %s\n", blas.loaded ? blas.detail.c_str()
                                         : ("OpenBLAS NOT LOADED: " + blas.detail +
                                            " -- no ratios will be printed").c_str());
@@ -76,11 +67,7 @@ int run_kernels(const BenchOptions& o) {
               warmup, min_runs, min_time);
   std::fflush(stdout);
 
-  std::ofstream json;
-  if (!o.json_path.empty()) {
-    json.open(o.json_path);
-    if (!json) throw ConfigError("--json: cannot write " + o.json_path);
-  }
+  std::ofstream json = open_json_lines(o.json_path);
 
   std::map<std::string, PeerTotals> totals;
   size_t ran = 0, failed = 0;
@@ -156,16 +143,12 @@ int run_kernels(const BenchOptions& o) {
                   report.ok ? "" : ("  CHECK FAILED: " + report.message).c_str());
       std::fflush(stdout);
 
-      if (json) {
-        nlohmann::json j = {{"bench", family_name}, {"params", c->params()},
-                            {"device", device->info().name}, {"driver", device->info().driver},
-                            {"commit", commit}, {"threads", threads}, {"warmup", warmup},
-                            {"runs", s.runs}, {"first_call_ms", first_ms}, {"min_ms", s.min},
-                            {"median_ms", s.median}, {"mean_ms", s.mean},
-                            {"stddev_ms", s.stddev}, {"device_median_ms", sd.median},
-                            {"device_min_ms", sd.min}, {"gflops", gflops}, {"gbs", gbs},
-                            {"pct_peak", pct}, {"peak_gflops", peaks.gflops},
-                            {"peak_gbs", peaks.gbs}, {"check", report.ok ? "ok" : "failed"}};
+      if (json.is_open()) {
+        nlohmann::json j = bench_json(*device, context, run, s, first_ms);
+        j.update({{"bench", family_name}, {"params", c->params()},
+                  {"device_median_ms", sd.median}, {"device_min_ms", sd.min}, {"gflops", gflops},
+                  {"gbs", gbs}, {"pct_peak", pct}, {"peak_gflops", peaks.gflops},
+                  {"peak_gbs", peaks.gbs}, {"check", report.ok ? "ok" : "failed"}});
         j["peer"] = peer.empty() ? nlohmann::json() : nlohmann::json(peer);
         j["peer_ms"] = ps.runs ? nlohmann::json(ps.median) : nlohmann::json();
         j["ratio"] = ps.runs ? nlohmann::json(ratio) : nlohmann::json();
@@ -199,18 +182,20 @@ std::function<int()> setup_bench(CLI::App& sub) {
       ->required()
       ->check(CLI::IsMember({"kernels", "train", "decode"}));
   // Timing options of every mode.
-  sub.add_option("--min-time", o->min_time, "minimum seconds of timed runs per case")->capture_default_str();
-  sub.add_option("--min-runs", o->min_runs, "minimum timed runs per case")->capture_default_str();
-  sub.add_option("--warmup", o->warmup, "untimed runs after the first call")->capture_default_str();
-  sub.add_flag("--quick", o->quick, "short runs: 1 warm-up, >= 3 runs, >= 0.1 s");
+  sub.add_option("--min-time", o->run.min_time, "minimum seconds of timed runs per case")->capture_default_str();
+  sub.add_option("--min-runs", o->run.min_runs, "minimum timed runs per case")->capture_default_str();
+  sub.add_option("--warmup", o->run.warmup, "untimed runs after the first call")->capture_default_str();
+  sub.add_flag("--quick", o->run.quick, "short runs: 1 warm-up, >= 3 runs, >= 0.1 s");
   sub.add_option("--json", o->json_path, "also write one JSON object per case to this file");
   // kernels only.
   CLI::Option* filter = sub.add_option(
       "--filter", o->filters, "kernels: run only cases whose 'family(params)' contains this text (repeatable)");
   // decode only.
+  std::string default_configs;
+  for (const std::string& c : kDefaultDecodeConfigs) default_configs += (default_configs.empty() ? "" : ", ") + c;
   std::vector<CLI::Option*> decode_only = {
       sub.add_option("--config", dec->configs,
-                     "decode: experiment YAML (repeatable; default configs/momp_t2p.yaml and configs/pt_t2p.yaml)"),
+                     "decode: experiment YAML (repeatable; default " + default_configs + ")"),
       sub.add_option("--set", dec->sets, "decode: override a key in each config (value parsed as YAML)"),
       sub.add_option("--batch", dec->batch, "decode: sentences decoded together")->capture_default_str(),
       sub.add_option("--frames", dec->frames, "decode: steps per sentence")->capture_default_str(),
@@ -233,10 +218,7 @@ std::function<int()> setup_bench(CLI::App& sub) {
         if (opt->count()) return misuse(opt);
     if (o->mode == "kernels") return run_kernels(*o);
     if (o->mode == "decode") {
-      if (dec->configs.empty()) dec->configs = {"configs/momp_t2p.yaml", "configs/pt_t2p.yaml"};
-      dec->min_time = o->quick ? 0.1 : o->min_time;
-      dec->min_runs = o->quick ? 3 : o->min_runs;
-      dec->warmup = o->quick ? 1 : o->warmup;
+      dec->run = o->run;
       dec->json_path = o->json_path;
       return run_decode_bench(*dec);
     }
