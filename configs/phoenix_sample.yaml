@@ -13,10 +13,14 @@ data:
   trg: skels
   # Extension of the sequence-id file (one id per line). Default: files.
   files: files
-  # Extension of the gloss file: the CTC target (and the source when src is gloss). Glosses are
-  # cleaned on load (docs/model.md, Gloss clean-up), so raw PHOENIX annotation is fine.
+  # Extension of the gloss file: the CTC target (and the source when src is gloss).
   # Default: gloss.
   gloss: gloss
+  # What the loader does to each gloss line. Choices: none (the line as written: PT-format
+  # files, like the sample, are clean already and keep repeated neighbours, as PT trains on
+  # them) or phoenix (clean_phoenix_gloss, docs/model.md, Gloss clean-up: for raw PHOENIX
+  # annotation with __ON__, loc-, -PLUSPLUS, spelled letters). Default: none.
+  gloss_cleanup: none
   # Split path prefixes without extension (X.text, X.gloss, X.files, X.skels, optional X.prims).
   # Relative paths resolve against the working directory. Required, no default.
   train: ../shared/data/phoenix14t_sample/train

@@ -12,6 +12,10 @@ data:
   files: files
   # Gloss (CTC target) extension; also the source when src is gloss. Default gloss.
   gloss: gloss
+  # Gloss clean-up on load: none (the lines as written: PT-format files are clean already and
+  # keep repeated neighbours) or phoenix (clean_phoenix_gloss, for raw PHOENIX annotation;
+  # docs/data.md). Default none.
+  gloss_cleanup: none
   # Split prefixes without extension, relative to the working directory. Required.
   train: data/synth_phoenix/train
   dev: data/synth_phoenix/dev

@@ -45,6 +45,10 @@ data:
   files: files
   # Gloss file extension (the CTC target). Default gloss.
   gloss: gloss
+  # Gloss clean-up on load: none (the lines as written) or phoenix (clean_phoenix_gloss, for raw
+  # PHOENIX annotation; docs/data.md). momp synth writes cleaned glosses, so both read the same
+  # lines. Default none.
+  gloss_cleanup: none
   # Split prefixes without extension, relative to the working directory; momp synth writes
   # <prefix>.{text,gloss,skels,files,prims}. Required.
   train: data/synth_phoenix_unique/train

@@ -22,6 +22,7 @@
 #include "experiments/data/data_config.hpp"
 #include "experiments/data/gloss_clean.hpp"
 #include "experiments/data/pt_loader.hpp"
+#include "experiments/data/run_vocabularies.hpp"
 #include "experiments/data/vocabulary.hpp"
 #include "test_support.hpp"
 
@@ -386,6 +387,12 @@ TEST_CASE("malformed PT files raise DataError naming file and line", "[data]") {
     REQUIRE(s.sequences.size() == 3);
     CHECK(s.sequences[0].text == "a b");
     CHECK(s.sequences[2].frames == 2);
+    LoadOptions counted;  // counting the values sees the same line ends
+    counted.parse_values = false;
+    Split c = load_pt_split("train", p, counted);
+    REQUIRE(c.sequences.size() == 3);
+    CHECK(c.sequences[1].frames == 4);
+    CHECK(c.sequences[2].frames == 2);
   }
 }
 
@@ -418,6 +425,41 @@ TEST_CASE(".prims labels: parsed, subsampled like frames, validated", "[data]") 
              Catch::Contains(p + ".prims:1: frame 4: gloss position 2 is past the 2 glosses"));
   write_file(p + ".prims", "-1:-1 3:0 3:0 5:1\n");
   CHECK_THAT(data_error(load), Catch::Contains(p + ".prims: has 1 lines"));
+}
+
+TEST_CASE("gloss_cleanup: PT-format glosses load as written by default, cleaned with phoenix", "[data]") {
+  TempDir dir;
+  const std::string p = dir.prefix();
+  write_corpus(p, {3, 3}, {1, 1});
+  write_file(p + ".gloss", "REGEN REGEN SONNE\nA A B\n");
+  Split as_written = load_pt_split("train", p, LoadOptions{});
+  CHECK(as_written.sequences[0].gloss == "REGEN REGEN SONNE");  // PT keeps repeated neighbours
+  CHECK(as_written.sequences[1].gloss == "A A B");
+  LoadOptions phoenix;
+  phoenix.gloss_cleanup = GlossCleanup::phoenix;
+  Split cleaned = load_pt_split("train", p, phoenix);
+  CHECK(cleaned.sequences[0].gloss == "REGEN SONNE");
+  CHECK(cleaned.sequences[1].gloss == "A+A+B");  // single letters join as spelling (rule 4)
+
+  // The data: key reaches the loader and the vocabularies.
+  const std::string yaml = "data:\n  train: " + p + "\n  dev: " + p + "\n  test: " + p + "\n";
+  DataConfig none = DataConfig::from_config(ConfigNode::load_string(yaml, "cfg.yaml"));
+  DataConfig clean =
+      DataConfig::from_config(ConfigNode::load_string(yaml + "  gloss_cleanup: phoenix\n", "cfg.yaml"));
+  CHECK(none.load("dev").sequences[0].gloss == "REGEN REGEN SONNE");
+  CHECK(clean.load("dev").sequences[0].gloss == "REGEN SONNE");
+  CHECK(load_run_vocabularies(none).gloss.contains("A"));
+  CHECK(load_run_vocabularies(clean).gloss.tokens() ==
+        std::vector<std::string>{"<si>", "<unk>", "<pad>", "A+A+B", "REGEN", "SONNE"});
+
+  // .prims gloss positions index the line as loaded: position 2 is the third gloss of
+  // "REGEN REGEN SONNE" but past the end of its cleaned form.
+  write_file(p + ".prims", "0:0 0:1 1:2\n2:0 2:1 3:2\n");
+  CHECK(load_pt_split("train", p, LoadOptions{}).sequences[0].prim_gloss_pos == std::vector<int>{0, 1, 2});
+  CHECK_THAT(
+      data_error([&] { load_pt_split("train", p, phoenix); }),
+      Catch::Contains(
+          p + ".prims:1: frame 3: gloss position 2 is past the 2 glosses of the gloss line as loaded"));
 }
 
 // ---- vocabularies ----
@@ -481,6 +523,68 @@ TEST_CASE("PHOENIX14T train vocabularies: text 2888 + 4, gloss 1086 + 3", "[data
             .size() == 1090);
 }
 
+TEST_CASE("run vocabularies come from the train sequences the length filter keeps, as in PT", "[data]") {
+  TempDir dir;
+  const std::string train = dir.prefix("train");
+  // t2 is dropped by its 8 frames, t3 by its 6 words (max_sent_length 5); each holds a word and
+  // a gloss no kept sequence has.
+  write_file(train + ".text",
+             "regen heute\nsonne heute\nregen selten\nschnee kommt heute und morgen wieder\n");
+  write_file(train + ".gloss", "REGEN HEUTE\nSONNE HEUTE\nREGEN SELTEN\nSCHNEE\n");
+  write_file(train + ".files", "t0\nt1\nt2\nt3\n");
+  write_file(train + ".skels",
+             skels_line(3) + "\n" + skels_line(4) + "\n" + skels_line(8) + "\n" + skels_line(3) + "\n");
+  auto config = [&](const std::string& extra) {
+    return DataConfig::from_config(ConfigNode::load_string("data:\n  train: " + train + "\n  dev: " + train +
+                                                               "\n  test: " + train +
+                                                               "\n  max_sent_length: 5\n" + extra,
+                                                           "cfg.yaml"));
+  };
+  const DataConfig cfg = config("");
+  RunVocabularies v = load_run_vocabularies(cfg);
+  CHECK(v.source.tokens() ==
+        std::vector<std::string>{"<unk>", "<pad>", "<s>", "</s>", "heute", "regen", "sonne"});
+  CHECK(v.gloss.tokens() == std::vector<std::string>{"<si>", "<unk>", "<pad>", "HEUTE", "REGEN", "SONNE"});
+  CHECK_THAT(v.origin, Catch::Contains("the 2 sequences of " + train));
+  // The loaded train split gives the same tables without reading the files again.
+  Split loaded = cfg.load("train");
+  REQUIRE(loaded.sequences.size() == 2);
+  RunVocabularies w = load_run_vocabularies(cfg, loaded);
+  CHECK(w.source.tokens() == v.source.tokens());
+  CHECK(w.gloss.tokens() == v.gloss.tokens());
+  // skip_frames applies before the filter: t2's 8 frames keep 4.
+  CHECK(load_run_vocabularies(config("  skip_frames: 2\n")).gloss.contains("SELTEN"));
+  // With glosses as the source, t3's source is 1 token and it stays.
+  RunVocabularies g = load_run_vocabularies(config("  src: gloss\n"));
+  CHECK(g.source.contains("SCHNEE"));
+  CHECK(g.gloss.contains("SCHNEE"));
+  CHECK_FALSE(g.source.contains("SELTEN"));
+
+  // The cheap path counts values instead of parsing them: same frames, no values, and a count
+  // that is not a multiple of 151 is still an error.
+  LoadOptions counted = cfg.load_options("train");
+  counted.parse_values = false;
+  Split c = load_pt_split("train", train, counted);
+  REQUIRE(c.sequences.size() == 2);
+  CHECK(c.sequences[1].frames == 4);
+  CHECK(c.sequences[1].values.empty());
+  write_file(train + ".skels",
+             skels_line(3) + "\n" + skels_line(4) + " 0.5\n" + skels_line(8) + "\n" + skels_line(3) + "\n");
+  CHECK_THAT(data_error([&] { load_pt_split("train", train, counted); }),
+             Catch::Contains(train + ".skels:2: 605 values is not a multiple of 151"));
+
+  // With both vocabulary files set no corpus file is read.
+  v.source.save(dir.prefix("src.txt"));
+  v.gloss.save(dir.prefix("gloss.txt"));
+  fs::remove(train + ".skels");
+  RunVocabularies files = load_run_vocabularies(
+      config("  src_vocab: " + dir.prefix("src.txt") + "\n  gloss_vocab: " + dir.prefix("gloss.txt") + "\n"));
+  CHECK(files.source.tokens() == v.source.tokens());
+  CHECK_THAT(
+      data_error([&] { load_run_vocabularies(config("  src_vocab: " + dir.prefix("src.txt") + "\n")); }),
+      Catch::Contains(train + ".skels: cannot open"));
+}
+
 // ---- data: config ----
 
 TEST_CASE("data: config reader: defaults, validation, errors naming file:line:key", "[data]") {
@@ -493,6 +597,7 @@ TEST_CASE("data: config reader: defaults, validation, errors naming file:line:ke
   CHECK(c.skip_frames == 1);
   CHECK(c.max_sent_length == 300);
   CHECK(c.src_vocab.empty());
+  CHECK(c.gloss_cleanup == GlossCleanup::none);
   CHECK(c.prefix("dev") == "a/dev");
 
   const std::string ok = "data:\n  train: t\n  dev: d\n  test: x\n";
@@ -506,6 +611,10 @@ TEST_CASE("data: config reader: defaults, validation, errors naming file:line:ke
              Catch::Contains("key 'data.skip_frames': expected an integer >= 1"));
   CHECK_THAT(config_error(ok + "  src: video\n"),
              Catch::Contains("cfg.yaml:5: key 'data.src': expected text or gloss, got 'video'"));
+  CHECK_THAT(config_error(ok + "  gloss_cleanup: slt\n"),
+             Catch::Contains("cfg.yaml:5: key 'data.gloss_cleanup': expected none or phoenix, got 'slt'"));
+  CHECK(DataConfig::from_config(ConfigNode::load_string(ok + "  gloss_cleanup: phoenix\n", "cfg.yaml"))
+            .gloss_cleanup == GlossCleanup::phoenix);
   CHECK_THAT(config_error(ok + "  gloss: .gloss\n"),
              Catch::Contains("key 'data.gloss': expected a file extension"));
   CHECK_THAT(config_error("data:\n  train: t\n  dev: d\n"),

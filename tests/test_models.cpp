@@ -1,12 +1,16 @@
 // Models: parameter counts against the PT and MOMP formulas (docs/model.md, PT parameter count and
 // MOMP parameter count), and end-to-end gradients of a tiny
 // Progressive Transformer against finite differences of its own device forward.
+#include <unistd.h>
+
 #include <catch2/catch.hpp>
 
 #include <cmath>
 #include <filesystem>
 
 #include "core/ag_ops.hpp"
+#include "experiments/data/pt_loader.hpp"
+#include "experiments/data/vocabulary.hpp"
 #include "tests/support/opcase.hpp"
 #include "layers/model.hpp"
 #include "tests/test_device.hpp"
@@ -137,13 +141,26 @@ TEST_CASE("the paper's MOMP T2P config has the count the MOMP formula predicts (
 
 TEST_CASE("momp describe prints the total the formula gives for the real vocabularies", "[models][cli]") {
   MOMP_REQUIRE_SHARED_DATA(shared);
+  // The shared PHOENIX14T train split has no skeletons for the length filter a built vocabulary
+  // needs, so its vocabularies go in as files (describe then reads no corpus at all): 2888
+  // words + 4 specials, 1086 cleaned glosses + 3.
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("momp_test_describe_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string src_vocab = (dir / "src_vocab.txt").string(),
+                    gloss_vocab = (dir / "gloss_vocab.txt").string();
+  Vocabulary::build(Vocabulary::Kind::source, read_lines(shared + "/phoenix14t/train.text", false))
+      .save(src_vocab);
+  Vocabulary::build(Vocabulary::Kind::gloss, read_lines(shared + "/phoenix14t/train.gloss", true))
+      .save(gloss_vocab);
   const momp::test::RunResult r =
       momp::test::run_command(std::string(MOMP_BINARY) + " describe " + MOMP_SOURCE_DIR +
-                              "/configs/momp_t2p.yaml --set data.train=" + shared + "/phoenix14t/train 2>&1");
+                              "/configs/momp_t2p.yaml --set data.src_vocab=" + src_vocab +
+                              " --set data.gloss_vocab=" + gloss_vocab + " 2>&1");
+  fs::remove_all(dir);
   const std::string& out = r.output;
   CHECK(r.status == 0);
   INFO(out);
-  // The shared PHOENIX14T train split: 2888 words + 4 specials, 1086 cleaned glosses + 3.
   CHECK(out.find("vocabularies: source 2892, gloss 1089") != std::string::npos);
   const size_t expected = momp_formula(2892, 1089, 256, 512, 8, 128, 2, 512);
   CHECK(out.find("total parameters") != std::string::npos);

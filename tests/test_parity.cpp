@@ -92,9 +92,15 @@ struct SampleBatch {
 
 SampleBatch sample_batch(Device& d, const ConfigNode& root, const std::string& vocab_train) {
   DataConfig data = DataConfig::from_config(root);
-  DataConfig vocab_cfg = data;
-  vocab_cfg.train = vocab_train;
-  RunVocabularies vocab = load_run_vocabularies(vocab_cfg);
+  // vocab_train holds .text and raw-annotation .gloss files but no skeletons, so a run's
+  // length-filtered build (load_run_vocabularies) cannot read it: every line, glosses cleaned.
+  const bool src_is_gloss = data.src == "gloss";
+  const std::string gloss_file = split_file(vocab_train, data.gloss);
+  RunVocabularies vocab{
+      Vocabulary::build(
+          Vocabulary::Kind::source,
+          read_lines(src_is_gloss ? gloss_file : split_file(vocab_train, "text"), src_is_gloss)),
+      Vocabulary::build(Vocabulary::Kind::gloss, read_lines(gloss_file, true)), vocab_train};
   std::vector<Split> splits;
   for (const char* s : {"train", "dev", "test"}) splits.push_back(data.load(s));
   std::vector<const Sequence*> seqs;

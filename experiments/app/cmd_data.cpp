@@ -109,9 +109,10 @@ void print_stats(const std::vector<CorpusStats>& cols, const std::vector<std::st
   });
 }
 
-/// Source and gloss vocabularies as training would build them, plus unknown-token rates.
+/// Source and gloss vocabularies as training would build them (from the loaded, filtered
+/// train split splits[0]), plus unknown-token rates.
 void print_vocabularies(const DataConfig& cfg, const std::vector<Split>& splits) {
-  RunVocabularies vocabs = load_run_vocabularies(cfg);
+  RunVocabularies vocabs = load_run_vocabularies(cfg, splits[0]);
   const Vocabulary& src = vocabs.source;
   const Vocabulary& gloss = vocabs.gloss;
   std::printf(
@@ -181,10 +182,10 @@ std::function<int()> setup_data(CLI::App& sub) {
     for (const auto& o : args->overrides) root.apply_override(o);
     DataConfig cfg = DataConfig::from_config(root);
     std::printf(
-        "data: %s (src %s, trg %s, files %s, gloss %s, skip_frames %d, max_sent_length %d on "
-        "train)\n",
+        "data: %s (src %s, trg %s, files %s, gloss %s, gloss_cleanup %s, skip_frames %d, max_sent_length "
+        "%d on train)\n",
         args->config.c_str(), cfg.src.c_str(), cfg.trg.c_str(), cfg.files.c_str(), cfg.gloss.c_str(),
-        cfg.skip_frames, cfg.max_sent_length);
+        gloss_cleanup_name(cfg.gloss_cleanup), cfg.skip_frames, cfg.max_sent_length);
     std::vector<Split> splits;
     std::vector<CorpusStats> stats;
     std::vector<std::string> headers;

@@ -1,5 +1,7 @@
 // `momp describe CONFIG`: the model's module tree with parameter counts per module and in
-// total. Reads the data: section only for the vocabulary sizes (no skeletons) and model:.
+// total. Reads the data: section only for the vocabulary sizes (train's skeleton values are
+// counted for the length filter, not parsed; nothing when both vocabulary files are set) and
+// model:.
 #include <cstdio>
 
 #include "experiments/data/corpus.hpp"

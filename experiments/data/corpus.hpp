@@ -16,7 +16,7 @@ constexpr int kFrameValues = 151;  ///< joints + counter
 struct Sequence {
   std::string id;     ///< .files line, e.g. train/11August_2010_Wednesday_tagesschau-1
   std::string text;   ///< .text line (German, lowercased, tokenised)
-  std::string gloss;  ///< .gloss line (cleaned form, docs/model.md, Gloss clean-up)
+  std::string gloss;  ///< .gloss line as loaded (data.gloss_cleanup; docs/model.md, Gloss clean-up)
   size_t frames = 0;
   std::vector<float> values;  ///< frames * 151, frame-major
   /// Synthetic corpora only (.prims): per frame primitive id and gloss position, -1 for

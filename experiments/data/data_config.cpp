@@ -7,8 +7,8 @@
 namespace momp {
 
 DataConfig DataConfig::from_node(const ConfigNode& node) {
-  node.check_keys({"src", "trg", "files", "gloss", "train", "dev", "test", "skip_frames", "max_sent_length",
-                   "src_vocab", "gloss_vocab"});
+  node.check_keys({"src", "trg", "files", "gloss", "gloss_cleanup", "train", "dev", "test", "skip_frames",
+                   "max_sent_length", "src_vocab", "gloss_vocab"});
   DataConfig c;
   c.src = node.get<std::string>("src", c.src);
   if (c.src != "text" && c.src != "gloss") node.fail("src", "expected text or gloss, got '" + c.src + "'");
@@ -21,6 +21,11 @@ DataConfig DataConfig::from_node(const ConfigNode& node) {
     if (v.empty() || v.find_first_of("./ ") != std::string::npos)
       node.fail(ext.first, "expected a file extension without '.', '/' or spaces, got '" + v + "'");
   }
+  const std::string cleanup = node.get<std::string>("gloss_cleanup", "none");
+  if (cleanup == "phoenix")
+    c.gloss_cleanup = GlossCleanup::phoenix;
+  else if (cleanup != "none")
+    node.fail("gloss_cleanup", "expected none or phoenix, got '" + cleanup + "'");
   c.train = node.require<std::string>("train");
   c.dev = node.require<std::string>("dev");
   c.test = node.require<std::string>("test");
@@ -55,6 +60,7 @@ LoadOptions DataConfig::load_options(const std::string& split) const {
   o.trg = trg;
   o.files = files;
   o.gloss = gloss;
+  o.gloss_cleanup = gloss_cleanup;
   o.skip_frames = skip_frames;
   o.max_sent_length = max_sent_length;
   o.length_filter = split == "train";

@@ -10,10 +10,13 @@
 namespace momp {
 
 struct DataConfig {
-  std::string src = "text";      ///< source: text (T2P) or gloss (G2P)
-  std::string trg = "skels";     ///< target extension: skels
-  std::string files = "files";   ///< sequence-id extension
-  std::string gloss = "gloss";   ///< gloss (CTC target) extension; also the source for src: gloss
+  std::string src = "text";     ///< source: text (T2P) or gloss (G2P)
+  std::string trg = "skels";    ///< target extension: skels
+  std::string files = "files";  ///< sequence-id extension
+  std::string gloss = "gloss";  ///< gloss (CTC target) extension; also the source for src: gloss
+  /// gloss_cleanup: none (the lines as written: PT-format files) or phoenix (clean_phoenix_gloss,
+  /// for the raw PHOENIX annotation)
+  GlossCleanup gloss_cleanup = GlossCleanup::none;
   std::string train, dev, test;  ///< split path prefixes without extension (required)
   int skip_frames = 1;           ///< keep every k-th frame
   int max_sent_length = 300;     ///< train filter on source tokens and frames

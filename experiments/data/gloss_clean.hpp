@@ -1,7 +1,9 @@
 // PHOENIX gloss clean-up (docs/model.md, Gloss clean-up): turns the raw PHOENIX annotation
 // (`__ON__`, `loc-NORD`, `REGEN-PLUSPLUS`, spelled letters, ...) into the cleaned form PT and SLT
-// train on. Applied wherever glosses are read (the PT loader, vocabulary building), so cleaned
-// input passes through unchanged.
+// train on. Applied where raw annotation is read: the synth-phoenix renderer's source files
+// (synth/synth_corpus.cpp) and, with data.gloss_cleanup: phoenix, the PT loader. PT-format
+// files are already clean and are loaded as written by default (cleaning would collapse the
+// repeated neighbours they keep).
 #pragma once
 #include <string>
 

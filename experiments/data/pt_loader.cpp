@@ -91,6 +91,29 @@ class LineReader {
     return s.substr(b, e - b);
   }
 
+  /// Counts the whitespace-separated tokens of the rest of the current line without copying
+  /// them (the newline is consumed).
+  size_t count_line_tokens() {
+    size_t n = 0;
+    bool in_token = false;
+    // Straight over the buffer, a chunk at a time: about 4x faster than get() per character.
+    while (pos_ < end_ || fill()) {
+      const char* p = buf_.data() + pos_;
+      const char* end = buf_.data() + end_;
+      const char* newline = static_cast<const char*>(std::memchr(p, '\n', static_cast<size_t>(end - p)));
+      const char* stop = newline ? newline : end;
+      for (; p < stop; ++p) {
+        const bool space = is_space(static_cast<unsigned char>(*p));
+        n += !space && !in_token;
+        in_token = !space;
+      }
+      pos_ = static_cast<size_t>(stop - buf_.data()) + (newline ? 1 : 0);
+      if (newline) break;
+    }
+    in_line_ = false;
+    return n;
+  }
+
   /// Skips the rest of the current line.
   void skip_line() {
     for (int c = get(); c != EOF && c != '\n'; c = get()) {
@@ -174,10 +197,9 @@ bool parse_prim(const char* tok, size_t len, int* prim, int* pos) {
   throw DataError(r.where() + ": " + what);
 }
 
-/// The values of one skels line, frames 0, k, 2k, ... kept in `kept`. Returns the number of
-/// values on the line (0 or 1 means PT skips the line).
-size_t parse_skels_line(LineReader& r, int skip, std::vector<float>& kept) {
-  kept.clear();
+/// Parses the values of one skels line, frames 0, k, 2k, ... kept in `kept`; returns how many
+/// values the line has.
+size_t parse_skels_values(LineReader& r, int skip, std::vector<float>& kept) {
   char tok[kMaxToken];
   size_t len = 0, count = 0;
   std::string first_error;  // a one-token line is skipped whatever it holds, as in PT
@@ -198,6 +220,16 @@ size_t parse_skels_line(LineReader& r, int skip, std::vector<float>& kept) {
       kept.push_back(static_cast<float>(v + kLoadOffset));
     ++count;
   }
+  return count;
+}
+
+/// One skels line: its values parsed into `kept` (frames 0, k, 2k, ...) or, without
+/// parse_values, only counted. Returns the number of values on the line (0 or 1 means PT skips
+/// the line).
+size_t read_skels_line(LineReader& r, const LoadOptions& opt, std::vector<float>& kept) {
+  kept.clear();
+  const size_t count =
+      opt.parse_values ? parse_skels_values(r, opt.skip_frames, kept) : r.count_line_tokens();
   if (count > 1 && count % kFrameValues != 0)
     fail_at(r, std::to_string(count) + " values is not a multiple of " + std::to_string(kFrameValues) +
                    " (150 joint values + 1 counter per frame)");
@@ -217,7 +249,7 @@ void parse_prims_line(LineReader& r, size_t frames, int skip, int gloss_tokens, 
                      "' is not primitive:glosspos (integers >= -1, -1:-1 for rest)");
     if (gloss_tokens >= 0 && g >= gloss_tokens)
       fail_at(r, "frame " + std::to_string(count + 1) + ": gloss position " + std::to_string(g) +
-                     " is past the " + std::to_string(gloss_tokens) + " glosses of the (cleaned) gloss line");
+                     " is past the " + std::to_string(gloss_tokens) + " glosses of the gloss line as loaded");
     if (count % static_cast<size_t>(skip) == 0) {
       seq.prim.push_back(p);
       seq.prim_gloss_pos.push_back(g);
@@ -227,6 +259,14 @@ void parse_prims_line(LineReader& r, size_t frames, int skip, int gloss_tokens, 
   if (count != frames)
     fail_at(r,
             std::to_string(count) + " primitive labels for " + std::to_string(frames) + " skeleton frames");
+}
+
+/// PT's train length filter (max_sent_length; the vocabularies see train through this loader,
+/// so this is the rule for both): a sequence is dropped when its source tokens (without </s>)
+/// or its frames kept after skip_frames exceed the limit.
+bool too_long(size_t source_tokens, size_t kept_frames, int max_sent_length) {
+  const size_t limit = static_cast<size_t>(max_sent_length);
+  return source_tokens > limit || kept_frames > limit;
 }
 
 }  // namespace
@@ -306,10 +346,13 @@ Split load_pt_split(const std::string& name, const std::string& prefix, const Lo
     }
     Sequence seq;
     if (text) seq.text = text->rest_of_line();
-    if (gloss) seq.gloss = clean_phoenix_gloss(gloss->rest_of_line());
+    if (gloss) {
+      std::string line = gloss->rest_of_line();
+      seq.gloss = opt.gloss_cleanup == GlossCleanup::phoenix ? clean_phoenix_gloss(line) : std::move(line);
+    }
     if (files) seq.id = files->rest_of_line();
 
-    size_t count = parse_skels_line(skels, opt.skip_frames, kept);
+    size_t count = read_skels_line(skels, opt, kept);
     if (count <= 1) {  // PT: `if len(trg_line) == 1: continue`
       ++rep.skipped_empty;
       if (prims) prims->skip_line();
@@ -319,14 +362,13 @@ Split load_pt_split(const std::string& name, const std::string& prefix, const Lo
     if (prims)
       parse_prims_line(*prims, all_frames, opt.skip_frames,
                        gloss ? static_cast<int>(count_tokens(seq.gloss)) : -1, seq);
-    seq.frames = kept.size() / kFrameValues;
-    if (opt.length_filter) {
-      size_t src_tokens = count_tokens(source_line(seq, opt.src));
-      size_t limit = static_cast<size_t>(opt.max_sent_length);
-      if (src_tokens > limit || seq.frames > limit) {
-        ++rep.dropped_long;
-        continue;
-      }
+    // Frames 0, k, 2k, ...: the count parse_skels_values keeps, also when values are only counted.
+    const size_t skip = static_cast<size_t>(opt.skip_frames);
+    seq.frames = (all_frames + skip - 1) / skip;
+    if (opt.length_filter &&
+        too_long(count_tokens(source_line(seq, opt.src)), seq.frames, opt.max_sent_length)) {
+      ++rep.dropped_long;
+      continue;
     }
     seq.values.assign(kept.begin(), kept.end());
     split.sequences.push_back(std::move(seq));

@@ -11,6 +11,17 @@
 
 namespace momp {
 
+/// What the loader does to each gloss line (data.gloss_cleanup).
+enum class GlossCleanup {
+  none,    ///< the line as written (PT-format files are already clean; PT keeps their repeats)
+  phoenix  ///< clean_phoenix_gloss, for the raw PHOENIX annotation
+};
+
+/// The data.gloss_cleanup spelling: "none" or "phoenix".
+inline const char* gloss_cleanup_name(GlossCleanup c) {
+  return c == GlossCleanup::phoenix ? "phoenix" : "none";
+}
+
 struct LoadOptions {
   /// Which field is the source: "text" (T2P, read from X.text) or "gloss" (G2P, the gloss file).
   std::string src = "text";
@@ -26,6 +37,12 @@ struct LoadOptions {
   int skip_frames = 1;           ///< keep frames 0, k, 2k, ... (PT skip_frames)
   int max_sent_length = 300;     ///< with length_filter: drop if source tokens or frames exceed it
   bool length_filter = false;    ///< PT filters train only
+  GlossCleanup gloss_cleanup = GlossCleanup::none;
+  /// false: count each skels line's values instead of parsing them. Frames, the skip of
+  /// frameless lines and the length filter work as usual, Sequence::values stays empty and a
+  /// non-number goes unnoticed: for callers that need only which sequences a split keeps (the
+  /// vocabularies, run_vocabularies.hpp), at a fraction of the parse time.
+  bool parse_values = true;
 };
 
 /// What load_pt_split saw besides the kept sequences.
@@ -37,9 +54,9 @@ struct LoadReport {
 };
 
 /// Loads `<prefix>.<ext>` files into a Split named `name`. Values get +1e-8 (as PT's loader),
-/// glosses are cleaned (clean_phoenix_gloss). Throws DataError (file and 1-based line) on: a
-/// missing file, files with different line counts, a value count not a multiple of 151, a
-/// non-number, NaN/Inf, a malformed .prims token or count, and a split left empty.
+/// glosses are kept as written or cleaned (options.gloss_cleanup). Throws DataError (file and 1-based line)
+/// on: a missing file, files with different line counts, a value count not a multiple of 151, a non-number,
+/// NaN/Inf, a malformed .prims token or count, and a split left empty.
 Split load_pt_split(const std::string& name, const std::string& prefix, const LoadOptions& options,
                     LoadReport* report = nullptr);
 

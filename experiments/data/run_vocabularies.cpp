@@ -3,21 +3,43 @@
 #include "experiments/data/pt_loader.hpp"
 
 namespace momp {
+namespace {
+
+/// Builds what has no file from `train` (null only when both files are set).
+RunVocabularies make_vocabularies(const DataConfig& cfg, const Split* train) {
+  std::vector<std::string> src_lines, gloss_lines;
+  std::string built;
+  if (train) {
+    for (const Sequence& seq : train->sequences) {
+      src_lines.push_back(source_line(seq, cfg.src));
+      gloss_lines.push_back(seq.gloss);
+    }
+    built = "built from the " + std::to_string(train->sequences.size()) + " sequences of " + train->prefix +
+            " the length filter keeps";
+  }
+  Vocabulary source = cfg.src_vocab.empty() ? Vocabulary::build(Vocabulary::Kind::source, src_lines)
+                                            : Vocabulary::load(cfg.src_vocab, Vocabulary::Kind::source);
+  Vocabulary gloss = cfg.gloss_vocab.empty() ? Vocabulary::build(Vocabulary::Kind::gloss, gloss_lines)
+                                             : Vocabulary::load(cfg.gloss_vocab, Vocabulary::Kind::gloss);
+  std::string origin = cfg.src_vocab.empty() && cfg.gloss_vocab.empty()
+                           ? "source and gloss " + built
+                           : "source " + (cfg.src_vocab.empty() ? built : cfg.src_vocab) + ", gloss " +
+                                 (cfg.gloss_vocab.empty() ? built : cfg.gloss_vocab);
+  return {std::move(source), std::move(gloss), origin};
+}
+
+}  // namespace
 
 RunVocabularies load_run_vocabularies(const DataConfig& cfg) {
-  const std::string train = cfg.prefix("train");
-  const bool src_is_gloss = cfg.src == "gloss";
-  std::string src_file = split_file(train, src_is_gloss ? cfg.gloss : "text");
-  std::string gloss_file = split_file(train, cfg.gloss);
-  Vocabulary source = cfg.src_vocab.empty()
-                          ? Vocabulary::build(Vocabulary::Kind::source, read_lines(src_file, src_is_gloss))
-                          : Vocabulary::load(cfg.src_vocab, Vocabulary::Kind::source);
-  Vocabulary gloss = cfg.gloss_vocab.empty()
-                         ? Vocabulary::build(Vocabulary::Kind::gloss, read_lines(gloss_file, true))
-                         : Vocabulary::load(cfg.gloss_vocab, Vocabulary::Kind::gloss);
-  std::string origin = "source " + (cfg.src_vocab.empty() ? "built from " + src_file : cfg.src_vocab) +
-                       ", gloss " + (cfg.gloss_vocab.empty() ? "built from " + gloss_file : cfg.gloss_vocab);
-  return {std::move(source), std::move(gloss), origin};
+  if (!cfg.src_vocab.empty() && !cfg.gloss_vocab.empty()) return make_vocabularies(cfg, nullptr);
+  LoadOptions options = cfg.load_options("train");
+  options.parse_values = false;  // which sequences survive the filter, not their values
+  Split train = load_pt_split("train", cfg.prefix("train"), options);
+  return make_vocabularies(cfg, &train);
+}
+
+RunVocabularies load_run_vocabularies(const DataConfig& cfg, const Split& train) {
+  return make_vocabularies(cfg, &train);
 }
 
 }  // namespace momp

@@ -1,8 +1,9 @@
-// The one way a run gets its vocabularies (train, describe, produce and `momp data` all call
-// this): from data.src_vocab / data.gloss_vocab when set, else built from the train split's
-// source and gloss lines. They are built before the length filter, unlike PT (which builds
-// after it): so they never depend on skip_frames or frame counts, and commands that need only
-// the vocabulary sizes (describe, produce) read no skeletons.
+// The one way a run gets its vocabularies (describe, `momp data`, and the trainer when it
+// comes): from data.src_vocab / data.gloss_vocab when set, else built as PT builds them, from
+// the train sequences that survive the loader's train filters (max_sent_length on source tokens
+// and on the frames kept after skip_frames; frameless lines skipped). The filter is the
+// loader's own (load_pt_split), so the two never disagree; the gloss lines are the lines as
+// loaded (data.gloss_cleanup).
 #pragma once
 #include "experiments/data/data_config.hpp"
 #include "experiments/data/vocabulary.hpp"
@@ -15,6 +16,13 @@ struct RunVocabularies {
   std::string origin;  ///< where they came from, for logs
 };
 
+/// For callers without the loaded train split (describe): reads train's text, gloss and files
+/// and only counts the values of its skels lines (LoadOptions::parse_values = false), so no
+/// float is parsed. Reads no corpus file when both vocabulary files are set.
 RunVocabularies load_run_vocabularies(const DataConfig& cfg);
+
+/// The same from the train split the caller has loaded already: `train` as cfg.load("train")
+/// gives it (length-filtered), so nothing is read again.
+RunVocabularies load_run_vocabularies(const DataConfig& cfg, const Split& train);
 
 }  // namespace momp

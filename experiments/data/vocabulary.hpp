@@ -18,7 +18,8 @@ class Vocabulary {
   enum class Kind { source, gloss };
 
   /// Builds from line-per-sequence strings (whitespace-separated tokens). Gloss lines are used
-  /// as given: clean them first (the loader and read_lines(..., true) do).
+  /// as given: clean raw annotation first (the loader with data.gloss_cleanup: phoenix and
+  /// read_lines(..., true) do).
   static Vocabulary build(Kind kind, const std::vector<std::string>& lines, int min_freq = 1);
   /// Reads a file of one token per line. The specials of `kind` come first whether or not the
   /// file lists them (JoeyNMT's rule); an empty line or a repeated token is a DataError

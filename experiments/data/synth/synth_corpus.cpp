@@ -74,8 +74,9 @@ SynthConfig SynthConfig::from_node(const ConfigNode& n) {
 
 std::vector<std::vector<SentencePair>> source_sentences(const SynthConfig& cfg) {
   if (!cfg.is_phoenix()) {
-    // The grammar writes cleaned glosses already; cleaning again keeps the gloss positions of
-    // X.prims identical to what the loader (which cleans every gloss line) sees.
+    // The grammar writes cleaned glosses already; cleaning again keeps every written .gloss
+    // line a fixed point of clean_phoenix_gloss, so X.prims gloss positions index the line the
+    // loader gives under either data.gloss_cleanup.
     auto splits = weather_corpus({cfg.sizes[0], cfg.sizes[1], cfg.sizes[2]}, cfg.seed);
     for (auto& split : splits)
       for (auto& p : split) p.gloss = clean_phoenix_gloss(p.gloss);
@@ -92,6 +93,7 @@ std::vector<std::vector<SentencePair>> source_sentences(const SynthConfig& cfg) 
     size_t n = text.size();
     if (cfg.limit > 0) n = std::min(n, size_t(cfg.limit));
     std::vector<SentencePair> pairs(n);
+    // synth.source holds the raw PHOENIX annotation; the corpus is written in PT's cleaned form.
     for (size_t i = 0; i < n; ++i) pairs[i] = {text[i], clean_phoenix_gloss(gloss[i])};
     out.push_back(std::move(pairs));
   }
