@@ -71,4 +71,23 @@ void add_feature_noise(const Tensor& x, const Tensor& stds, float rate, bool zer
               (unsigned)key.op, rate, zero_last_feature ? 1 : 0, x, stds, y);
 }
 
+void accumulate_feature_std(const Tensor& pred, const Tensor& target, const Tensor& acc) {
+  const char* op = "accumulate_feature_std";
+  MOMP_REQUIRE(pred.rank() >= 2 && pred.shape().back() > 0, ShapeError,
+               op << ": pred has shape " << shape_str(pred.shape()) << ", expected [..., C] with C > 0");
+  same(op, pred, "target", target);
+  const size_t cols = pred.shape().back(), rows = pred.numel() / cols;
+  MOMP_REQUIRE(rows >= 2, ShapeError,
+               op << ": pred has shape " << shape_str(pred.shape()) << ": " << rows
+                  << " rows, the unbiased std needs at least 2");
+  check_shape(op, "acc", acc, {cols});
+  MOMP_REQUIRE(pred.dtype() == DType::f32 && target.dtype() == DType::f32 && acc.dtype() == DType::f32,
+               ShapeError, op << ": pred, target and acc must be float32");
+  MOMP_REQUIRE(pred.numel() <= UINT32_MAX, ShapeError,
+               op << ": " << pred.numel() << " elements; the kernel's row index is 32-bit");
+  pred.device()
+      .kernel("noise", "feature_std_accumulate")
+      .launch(cols, kLocal, (unsigned)rows, (unsigned)cols, pred, target, acc);
+}
+
 }  // namespace momp

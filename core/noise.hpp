@@ -1,7 +1,8 @@
 // Random ops on the counter-based Philox RNG (kernels/noise.cl, kernels/philox.h): raw bits,
 // inverted dropout and PT's per-feature Gaussian noise (docs/model.md, Gaussian noise
-// augmentation). Every value is a function of (seed, step, op, element index) only, so a step
-// replays exactly on resume. Launchers check shapes (ShapeError), enqueue and never wait.
+// augmentation), plus the noise's statistic (accumulate_feature_std). Every random value is a
+// function of (seed, step, op, element index) only, so a step replays exactly on resume.
+// Launchers check shapes (ShapeError), enqueue and never wait.
 #pragma once
 #include <cstdint>
 
@@ -31,5 +32,14 @@ void dropout_backward(const Tensor& dy, float p, const RngKey& key, float beta, 
 /// gradient is the identity (stds are detached statistics).
 void add_feature_noise(const Tensor& x, const Tensor& stds, float rate, bool zero_last_feature,
                        const RngKey& key, const Tensor& y);
+
+/// The statistic behind add_feature_noise's stds (docs/model.md, Gaussian noise augmentation):
+/// acc[c] += sqrt(sum_n (e_nc - mean_c)^2 / (N - 1)), e = pred - target, the unbiased std of
+/// feature c over all N rows (the product of the leading dimensions: B x T, padded rows
+/// included, as PT's err is unmasked). pred and target are f32 [..., C] of one shape with
+/// N >= 2, acc is f32 [C]. Call it once per training batch on zeroed acc and divide by the
+/// batch count to get the next epoch's stds. One launch, two passes per column in a fixed
+/// order (no atomics): the same bits on every run. ShapeError on mismatched shapes or N < 2.
+void accumulate_feature_std(const Tensor& pred, const Tensor& target, const Tensor& acc);
 
 }  // namespace momp

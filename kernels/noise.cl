@@ -1,12 +1,14 @@
 // Random ops from the counter-based Philox RNG (philox.h), keyed by (seed, step, op): raw bits,
-// inverted dropout (forward and backward) and PT's per-feature Gaussian noise. Element i of an
+// inverted dropout (forward and backward) and PT's per-feature Gaussian noise; and the noise's
+// statistic, the per-feature std of the prediction error (feature_std_accumulate, no RNG). Element i of an
 // op always uses component i % 4 of Philox block i / 4 (momp_random_at), so a value depends
 // only on the key and its index: any launch shape, any device, any replay gives the same
 // values. Dropout's backward regenerates the mask from the key instead of storing it.
 // Each work-item handles 8 Philox blocks = 32 consecutive elements with momp_random4x8 (8-wide
 // vectors), bounds-checked at the tail; random_bits_scalar keeps the one-block path of
 // momp_random4 so tests cover both.
-// Tunables: none (the host launches fixed 1-D groups of 64).
+// Tunables: none (the host launches fixed 1-D groups of 64; STD_ROW_BLOCK is part of the
+// summation order, not a tunable).
 #include "common.h"
 #include "philox.h"
 
@@ -122,4 +124,41 @@ __kernel void feature_noise(const uint n, const uint cols, const ulong seed, con
     AT(y)[base + e] = AT(x)[base + e] + rate * ze * AT(stds)[c];
     c = c + 1 == cols ? 0 : c + 1;
   }
+}
+
+// acc[c] += sqrt(sum_n (e_nc - mean_c)^2 / (rows - 1)), e = pred - target, over the rows of
+// row-major [rows, cols] tensors: PT's per-batch noise statistic, the unbiased std of each
+// feature over all B x T rows, padded ones included (docs/model.md, Gaussian noise
+// augmentation). One work-item per column, two passes: the mean, then the squared deviations
+// (which, unlike E[e^2] - mean^2, cannot cancel). Each pass sums blocks of STD_ROW_BLOCK rows
+// and then the block sums, in a fixed order: a float error of about STD_ROW_BLOCK + rows /
+// STD_ROW_BLOCK roundings instead of rows, and the same bits on every run. Adjacent work-items
+// read adjacent columns of a row.
+#define STD_ROW_BLOCK 64
+
+__kernel void feature_std_accumulate(const uint rows, const uint cols, CTENSOR(float, pred),
+                                     CTENSOR(float, target), TENSOR(float, acc)) {
+  const uint c = get_global_id(0);
+  if (c >= cols) return;
+  __global const float* p = AT(pred) + c;
+  __global const float* t = AT(target) + c;
+  float sum = 0.0f;
+  for (uint b = 0; b < rows; b += STD_ROW_BLOCK) {
+    const uint end = min(rows, b + STD_ROW_BLOCK);
+    float block = 0.0f;
+    for (uint n = b; n < end; ++n) block += p[n * cols] - t[n * cols];
+    sum += block;
+  }
+  const float mean = sum / (float)rows;
+  float squares = 0.0f;
+  for (uint b = 0; b < rows; b += STD_ROW_BLOCK) {
+    const uint end = min(rows, b + STD_ROW_BLOCK);
+    float block = 0.0f;
+    for (uint n = b; n < end; ++n) {
+      const float d = (p[n * cols] - t[n * cols]) - mean;
+      block += d * d;
+    }
+    squares += block;
+  }
+  AT(acc)[c] += sqrt(squares / (float)(rows - 1));
 }

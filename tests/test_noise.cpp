@@ -1,10 +1,12 @@
 // Random ops: op cases (device Philox vs the host mirror, bit for bit), dropout replay and
-// keying through the tape, training-mode switches, and gradient checks.
+// keying through the tape, training-mode switches, and gradient checks; the noise statistic
+// (accumulate_feature_std) over two batches, N = 2 and shape errors.
 #include <catch2/catch.hpp>
 
 #include <cmath>
 
 #include "core/ag_noise.hpp"
+#include "core/noise.hpp"
 #include "core/rng.hpp"
 #include "tests/support/opcases/nn_reference.hpp"
 #include "tests/nn_grad_util.hpp"
@@ -128,4 +130,55 @@ TEST_CASE("feature noise leaves the counter column exact, replays, and passes th
     tape.backward(weighted_sum(tape, y, w));
     CHECK(vx.grad().to_host() == w);  // d(x + noise)/dx = 1
   }
+}
+
+TEST_CASE("accumulate_feature_std adds each batch's unbiased per-feature std of pred - target", "[noise]") {
+  Device& d = test_device();
+  const size_t C = 151;
+  HostRng rng(31);
+  // Two batches of PT's [B, T, C] with different B x T, summed onto a zeroed acc as over an epoch.
+  const Shape s1{2, 5, C}, s2{3, 4, C};
+  std::vector<float> p1 = rng.uniform_vector(shape_numel(s1)), t1 = rng.uniform_vector(shape_numel(s1));
+  std::vector<float> p2 = rng.uniform_vector(shape_numel(s2), -3, 3),
+                     t2 = rng.uniform_vector(shape_numel(s2));
+  Tensor P1 = Tensor::from_host(d, s1, p1), T1 = Tensor::from_host(d, s1, t1);
+  Tensor P2 = Tensor::from_host(d, s2, p2), T2 = Tensor::from_host(d, s2, t2);
+  Tensor acc = Tensor::zeros(d, {C}), again = Tensor::zeros(d, {C});
+  const DeviceCounters before = d.counters();
+  accumulate_feature_std(P1, T1, acc);
+  accumulate_feature_std(P2, T2, acc);
+  CHECK(d.counters().launches == before.launches + 2);  // one launch per batch
+  CHECK(d.counters().host_syncs == before.host_syncs);  // and no wait
+  std::vector<double> ref = nn_ref::feature_std(p1, t1, C), second = nn_ref::feature_std(p2, t2, C);
+  for (size_t c = 0; c < C; ++c) ref[c] += second[c];
+  const std::vector<float> got = acc.to_host();
+  CloseReport r = require_close(got, ref, 2e-6, 1e-7, "acc");
+  INFO(r.message);
+  CHECK(r.ok);
+  // A fixed summation order: the same batches give the same bits.
+  accumulate_feature_std(P1, T1, again);
+  accumulate_feature_std(P2, T2, again);
+  CHECK(again.to_host() == got);
+
+  // N = 2: std = |e_0 - e_1| / sqrt(2); here e rows (1, 2, -3) and (3, 2, 1), onto acc = 1.
+  Tensor p = Tensor::from_host(d, {2, 3}, {1, 2, -3, 4, 3, 2}),
+         t = Tensor::from_host(d, {2, 3}, {0, 0, 0, 1, 1, 1});
+  Tensor one = Tensor::from_host(d, {3}, {1, 1, 1});
+  accumulate_feature_std(p, t, one);
+  const std::vector<float> two = one.to_host();
+  CHECK(two[0] == Approx(1 + 2 / std::sqrt(2.0)).epsilon(1e-6));
+  CHECK(two[1] == 1.0f);  // equal errors: std 0
+  CHECK(two[2] == Approx(1 + 4 / std::sqrt(2.0)).epsilon(1e-6));
+
+  // Shapes.
+  CHECK_THROWS_AS(accumulate_feature_std(P1, T2, acc), ShapeError);
+  CHECK_THROWS_WITH(accumulate_feature_std(P1, T2, acc),
+                    Catch::Contains("target has shape [3, 4, 151], expected [2, 5, 151]"));
+  CHECK_THROWS_WITH(accumulate_feature_std(P1, T1, Tensor::zeros(d, {C - 1})),
+                    Catch::Contains("acc has shape [150], expected [151]"));
+  Tensor row = Tensor::zeros(d, {1, 1, C});
+  CHECK_THROWS_WITH(accumulate_feature_std(row, row, acc),
+                    Catch::Contains("1 rows, the unbiased std needs at least 2"));
+  Tensor flat = Tensor::zeros(d, {C});
+  CHECK_THROWS_AS(accumulate_feature_std(flat, flat, acc), ShapeError);
 }

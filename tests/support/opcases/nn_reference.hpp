@@ -132,4 +132,23 @@ inline std::vector<double> batch_norm_eval(const std::vector<double>& x, const s
   return y;
 }
 
+/// PT's noise statistic (accumulate_feature_std): per column of row-major [rows, cols], the
+/// unbiased std of e = pred - target over all rows, two passes in double.
+inline std::vector<double> feature_std(const std::vector<float>& pred, const std::vector<float>& target,
+                                       size_t cols) {
+  const size_t rows = pred.size() / cols;
+  std::vector<double> out(cols);
+  for (size_t c = 0; c < cols; ++c) {
+    double mean = 0, squares = 0;
+    for (size_t n = 0; n < rows; ++n) mean += (double)pred[n * cols + c] - (double)target[n * cols + c];
+    mean /= (double)rows;
+    for (size_t n = 0; n < rows; ++n) {
+      const double d = (double)pred[n * cols + c] - (double)target[n * cols + c] - mean;
+      squares += d * d;
+    }
+    out[c] = std::sqrt(squares / (double)(rows - 1));
+  }
+  return out;
+}
+
 }  // namespace momp::nn_ref

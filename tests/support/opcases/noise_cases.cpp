@@ -1,8 +1,10 @@
 // Op cases of the random ops (core/noise.hpp) against the host Philox mirror (core/rng.hpp):
 // raw bits (exact), dropout forward / backward (beta 0 and 0.5) and PT's per-feature Gaussian
-// noise. Keys use seeds and steps above 2^32 so both counter words matter. Test scope: sizes
-// around the 4-value Philox block and the 64-wide group; bench scope: PT's decoder input
-// (B=32, T=128, 151 features) and dropout on 4096 x 256 / 4096 x 1024 activations.
+// noise; and the noise's statistic (accumulate_feature_std) against its double-precision
+// reference. Keys use seeds and steps above 2^32 so both counter words matter. Test scope:
+// sizes around the 4-value Philox block, the 64-wide group and the statistic's 64-row
+// summation block; bench scope: PT's decoder input (B=32, T=128, 151 features) for the noise
+// and the statistic, dropout on 4096 x 256 / 4096 x 1024 activations.
 #include <cmath>
 
 #include "core/noise.hpp"
@@ -129,6 +131,47 @@ class FeatureNoiseCase : public OpCase {
   GuardedTensor out_;
 };
 
+class FeatureStdCase : public OpCase {
+ public:
+  /// pred [..., C] of `shape`; the error pred - target has mean `offset` per feature, so a
+  /// large offset checks the two-pass form against cancellation.
+  FeatureStdCase(Shape shape, double offset) : shape_(std::move(shape)), offset_(offset) {}
+  std::string params() const override {
+    return "feature_std,shape=" + shape_str(shape_) +
+           (offset_ != 0 ? ",offset=" + std::to_string((int)offset_) : "");
+  }
+  void setup(Device& d) override {
+    const size_t n = shape_numel(shape_), cols = shape_.back();
+    HostRng rng(n * 7 + cols);
+    target_ = rng.uniform_vector(n);
+    pred_ = rng.uniform_vector(n, -0.3, 0.3);  // per-column scales differ through the mixing below
+    for (size_t i = 0; i < n; ++i)
+      pred_[i] = float(target_[i] + offset_ + pred_[i] * (1.0 + double(i % cols) / double(cols)));
+    acc0_ = rng.uniform_vector(cols, 0.0, 1.0);  // accumulates onto what is there
+    tpred_ = Tensor::from_host(d, shape_, pred_);
+    ttarget_ = Tensor::from_host(d, shape_, target_);
+    acc_ = GuardedTensor(d, {cols});
+    acc_.tensor().copy_from_host(acc0_);
+  }
+  void run() override { accumulate_feature_std(tpred_, ttarget_, acc_); }
+  CloseReport check() override {
+    std::vector<double> ref = nn_ref::feature_std(pred_, target_, shape_.back());
+    for (size_t c = 0; c < ref.size(); ++c) ref[c] += acc0_[c];
+    // Float sums over blocks of 64 rows, then over the blocks, plus the final add to acc: at
+    // most ~1e-7 absolute measured here (1-2 ulp of acc), also with the offset of 10 that a
+    // one-pass E[e^2] - mean^2 would lose to cancellation.
+    return merge({require_close(acc_.tensor().to_host(), ref, 2e-6, 1e-7), acc_.check_guards()});
+  }
+  double bytes() const override { return 16.0 * shape_numel(shape_); }  // both tensors, two passes
+
+ private:
+  Shape shape_;
+  double offset_;
+  std::vector<float> pred_, target_, acc0_;
+  Tensor tpred_, ttarget_;
+  GuardedTensor acc_;
+};
+
 std::vector<std::unique_ptr<OpCase>> make_noise(CaseScope scope) {
   std::vector<std::unique_ptr<OpCase>> cases;
   if (scope == CaseScope::test) {
@@ -143,6 +186,11 @@ std::vector<std::unique_ptr<OpCase>> make_noise(CaseScope scope) {
     for (size_t cols : {1, 7, 31, 32, 33, 63, 64, 65, 151})
       for (bool zl : {false, true}) cases.push_back(std::make_unique<FeatureNoiseCase>(5, cols, zl));
     cases.push_back(std::make_unique<FeatureNoiseCase>(33, 151, true));
+    // Rows around the 64-row summation block, columns around the 64-wide group, N = 2.
+    for (const Shape& shape : std::vector<Shape>{
+             {2, 1}, {2, 151}, {3, 7}, {63, 33}, {64, 64}, {65, 65}, {3, 43, 151}, {2, 2, 1, 31}})
+      cases.push_back(std::make_unique<FeatureStdCase>(shape, 0.0));
+    cases.push_back(std::make_unique<FeatureStdCase>(Shape{4, 50, 151}, 10.0));
   } else {
     cases.push_back(std::make_unique<RandomBitsCase>(4096 * 256, false));
     cases.push_back(std::make_unique<RandomBitsCase>(4096 * 256, true));
@@ -151,6 +199,7 @@ std::vector<std::unique_ptr<OpCase>> make_noise(CaseScope scope) {
       cases.push_back(std::make_unique<DropoutCase>(true, n, 0.1f, 0.0f));
     }
     cases.push_back(std::make_unique<FeatureNoiseCase>(32 * 128, 151, true));
+    cases.push_back(std::make_unique<FeatureStdCase>(Shape{32, 128, 151}, 0.0));  // one PT batch
   }
   return cases;
 }
