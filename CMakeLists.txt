@@ -56,20 +56,22 @@ momp_library(layers DIR layers OBJECT USES core)
 momp_library(data DIR experiments/data USES core)
 # eval: metrics, DTW, greedy decoding.
 momp_library(eval DIR experiments/eval USES data layers core)
+# train: the trainer and its stages (OBJECT: stages self-register).
+momp_library(train DIR experiments/train OBJECT USES eval data layers core)
 # testing: the op-case harness, host references and the OpenBLAS peer; only tests and
 # benchmarks link it (OBJECT: op-case families self-register).
 momp_library(testing DIR tests/support OBJECT USES layers core)
 # bench: kernel and decoding benchmarks (functions; the `momp bench` command is in app).
 momp_library(bench DIR experiments/bench USES testing eval data layers core)
 # app: the `momp` subcommands, the only code that opens the process-wide device.
-momp_library(app DIR experiments/app OBJECT EXCLUDE main.cpp USES bench eval data layers core)
+momp_library(app DIR experiments/app OBJECT EXCLUDE main.cpp USES bench train eval data layers core)
 target_link_libraries(momp_app PUBLIC CLI11::CLI11)
 target_precompile_headers(momp_app PRIVATE <CLI/CLI.hpp> <nlohmann/json.hpp> <yaml-cpp/yaml.h>
                           <vector> <string> <map> <memory> <functional>)
 
 add_executable(momp experiments/app/main.cpp)
 # Object libraries are linked directly: their objects (and registrars) are not transitive.
-target_link_libraries(momp PRIVATE momp_app momp_bench momp_testing momp_eval momp_data
+target_link_libraries(momp PRIVATE momp_app momp_bench momp_testing momp_train momp_eval momp_data
                       momp_layers momp_core)
 momp_target_defaults(momp)
 

@@ -2,6 +2,8 @@
 
 #include <unistd.h>
 
+#include <csignal>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
@@ -10,6 +12,20 @@
 namespace momp {
 
 namespace fs = std::filesystem;
+
+namespace {
+
+// Fault injection for the tests (docs/training.md): MOMP_FAULT_KILL_IN_SAVE=n makes the n-th
+// safetensors write of this process SIGKILL itself halfway through its data, so a test can
+// show that a killed save leaves the previous file whole.
+bool kill_this_save() {
+  static int saves = 0;
+  ++saves;
+  const char* v = std::getenv("MOMP_FAULT_KILL_IN_SAVE");
+  return v && std::atoi(v) == saves;
+}
+
+}  // namespace
 
 void write_safetensors(const std::string& path, const std::vector<NamedTensor>& tensors,
                        const std::map<std::string, std::string>& metadata) {
@@ -35,8 +51,15 @@ void write_safetensors(const std::string& path, const std::vector<NamedTensor>& 
   for (int i = 0; i < 8; ++i) len[i] = (unsigned char)(n >> (8 * i));  // little endian
   out.write(reinterpret_cast<const char*>(len), 8);
   out.write(text.data(), (std::streamsize)text.size());
-  for (const auto& t : tensors)
+  const bool kill = kill_this_save();
+  for (size_t i = 0; i < tensors.size(); ++i) {
+    const auto& t = tensors[i];
     out.write(reinterpret_cast<const char*>(t.values.data()), (std::streamsize)(t.values.size() * 4));
+    if (kill && i == tensors.size() / 2) {
+      out.flush();
+      std::raise(SIGKILL);
+    }
+  }
   file.commit();
 }
 
@@ -112,8 +135,13 @@ std::vector<float> slice_of(const std::vector<float>& flat, const Param& p) {
 }  // namespace
 
 void save_checkpoint(const std::string& path, const std::vector<const ParamGroup*>& groups,
-                     const nlohmann::json& state) {
+                     const nlohmann::json& state, const std::vector<NamedTensor>& extra) {
   std::vector<NamedTensor> tensors;
+  for (const NamedTensor& t : extra) {
+    MOMP_CHECK(t.name.rfind("model.", 0) != 0 && t.name.rfind("optim.", 0) != 0,
+               "save_checkpoint: extra tensor '" << t.name << "' uses a reserved prefix");
+    tensors.push_back(t);
+  }
   for (const ParamGroup* g : groups) {
     std::vector<float> values = g->values().to_host(), m = g->adam_m().to_host(), v = g->adam_v().to_host();
     for (const auto& p : g->params()) tensors.push_back({"model." + p->name, p->shape, slice_of(values, *p)});

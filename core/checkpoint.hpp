@@ -50,10 +50,11 @@ class SafetensorsFile {
   std::map<std::string, std::string> metadata_;
 };
 
-/// Saves every group's parameters and Adam moments plus `state` (as JSON under "momp").
-/// One device read per buffer of each group.
+/// Saves every group's parameters and Adam moments plus `state` (as JSON under "momp") and
+/// `extra` tensors of the caller's (the trainer's noise statistics), which must not use the
+/// `model.` or `optim.` prefixes. One device read per buffer of each group.
 void save_checkpoint(const std::string& path, const std::vector<const ParamGroup*>& groups,
-                     const nlohmann::json& state);
+                     const nlohmann::json& state, const std::vector<NamedTensor>& extra = {});
 
 /// Loads values (and moments when `with_optimizer`) into the groups. Every parameter must be
 /// present with its shape, and the file may hold no model tensor the groups lack: a mismatch

@@ -111,7 +111,9 @@ RegNorm parse_reg_norm(const std::string& s) {
   if (s == "pt") return RegNorm::pt;
   if (s == "valid_mean") return RegNorm::valid_mean;
   if (s == "sum") return RegNorm::sum;
-  throw ConfigError("regression loss normalisation '" + s + "': expected one of pt, valid_mean, sum");
+  if (s == "frame_mean") return RegNorm::frame_mean;
+  throw ConfigError("regression loss normalisation '" + s +
+                    "': expected one of pt, valid_mean, frame_mean, sum");
 }
 const char* name_of(RegKind k) { return k == RegKind::mse ? "mse" : "l1"; }
 const char* name_of(RegMask m) { return m == RegMask::nonzero ? "nonzero" : "lengths"; }
@@ -121,6 +123,8 @@ const char* name_of(RegNorm n) {
       return "pt";
     case RegNorm::valid_mean:
       return "valid_mean";
+    case RegNorm::frame_mean:
+      return "frame_mean";
     default:
       return "sum";
   }
@@ -158,9 +162,13 @@ RegLossSaved reg_loss_forward(const Tensor& pred, const Tensor& target, const Te
     d1 = (float)n;  // PT's mean over all B*T*C elements ...
     d2 = (float)B;  // ... then the training step's / batch size
   }
+  // frame_mean is valid_mean times C: the squared error summed over a frame's values, averaged
+  // over the valid frames.
+  const bool by_count =
+      options.normalisation == RegNorm::valid_mean || options.normalisation == RegNorm::frame_mean;
+  const float per_frame = options.normalisation == RegNorm::frame_mean ? (float)C : 1.0f;
   RegLossSaved saved;
-  saved.grad_scale =
-      finish(d, partial, count, options.normalisation == RegNorm::valid_mean, d1, d2, options.scale, loss);
+  saved.grad_scale = finish(d, partial, count, by_count, d1, d2, options.scale * per_frame, loss);
   return saved;
 }
 

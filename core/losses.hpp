@@ -54,6 +54,7 @@ enum class RegMask {
 enum class RegNorm {
   pt,          ///< SSE / (B*T*C) / B: PT's mean over every element, then its / batch size
   valid_mean,  ///< SSE / (number of valid elements); 0 when none is valid
+  frame_mean,  ///< SSE / (number of valid frames): per-frame squared error summed over C
   sum          ///< SSE
 };
 
@@ -66,7 +67,7 @@ struct RegLossOptions {
 
 RegKind parse_reg_kind(const std::string& s);  ///< "mse" | "l1"; ConfigError otherwise
 RegMask parse_reg_mask(const std::string& s);  ///< "nonzero" | "lengths"
-RegNorm parse_reg_norm(const std::string& s);  ///< "pt" | "valid_mean" | "sum"
+RegNorm parse_reg_norm(const std::string& s);  ///< "pt" | "valid_mean" | "frame_mean" | "sum"
 const char* name_of(RegKind k);
 const char* name_of(RegMask m);
 const char* name_of(RegNorm n);

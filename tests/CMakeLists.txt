@@ -10,7 +10,7 @@ file(GENERATE OUTPUT ${PROJECT_BINARY_DIR}/generated/test_paths.cpp
 
 file(GLOB MOMP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(momp_tests ${MOMP_TEST_SOURCES} ${PROJECT_BINARY_DIR}/generated/test_paths.cpp)
-target_link_libraries(momp_tests PRIVATE momp_app momp_bench momp_testing momp_eval momp_data
+target_link_libraries(momp_tests PRIVATE momp_app momp_bench momp_testing momp_train momp_eval momp_data
                       momp_layers momp_core Catch2::Catch2)
 momp_target_defaults(momp_tests)
 target_precompile_headers(momp_tests PRIVATE <catch2/catch.hpp> <nlohmann/json.hpp> <vector> <string>)

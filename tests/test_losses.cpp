@@ -69,7 +69,7 @@ TEST_CASE("reg_loss gradients match finite differences", "[losses][grad]") {
   Tensor lengths = Tensor::from_host_i32(d, {B}, len);
   for (RegKind kind : {RegKind::mse, RegKind::l1})
     for (RegMask mask : {RegMask::nonzero, RegMask::lengths})
-      for (RegNorm norm : {RegNorm::pt, RegNorm::valid_mean, RegNorm::sum}) {
+      for (RegNorm norm : {RegNorm::pt, RegNorm::valid_mean, RegNorm::frame_mean, RegNorm::sum}) {
         RegLossOptions o{kind, mask, norm, 1.5f};
         Tape tape(d);
         Var vp = Var::with_grad(Tensor::from_host(d, {B, T, C}, p));
@@ -87,7 +87,10 @@ TEST_CASE("reg_loss gradients match finite differences", "[losses][grad]") {
               s += kind == RegKind::l1 ? std::fabs(e) : e * e;
               ++cnt;
             }
-          double div = norm == RegNorm::pt ? double(n) * B : (norm == RegNorm::valid_mean ? cnt : 1.0);
+          double div = norm == RegNorm::pt           ? double(n) * B
+                       : norm == RegNorm::valid_mean ? cnt
+                       : norm == RegNorm::frame_mean ? double(cnt) / C
+                                                     : 1.0;
           return 1.5 * s / div;
         };
         // L1 has a kink at pred == target: skip points within the stencil of it.
@@ -182,6 +185,7 @@ TEST_CASE("loss arguments are checked", "[losses]") {
                   ShapeError);
   CHECK_THROWS_AS(parse_reg_norm("mean"), ConfigError);
   CHECK(parse_reg_norm("valid_mean") == RegNorm::valid_mean);
+  CHECK(parse_reg_norm("frame_mean") == RegNorm::frame_mean);
   CHECK(parse_reg_kind("l1") == RegKind::l1);
   CHECK(parse_reg_mask("lengths") == RegMask::lengths);
 }

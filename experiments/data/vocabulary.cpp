@@ -6,6 +6,7 @@
 #include <map>
 #include <sstream>
 
+#include "core/atomic_output.hpp"
 #include "core/error.hpp"
 
 namespace momp {
@@ -69,11 +70,9 @@ Vocabulary Vocabulary::load(const std::string& path, Kind kind) {
 }
 
 void Vocabulary::save(const std::string& path) const {
-  std::ofstream out(path);
-  if (!out) throw DataError(path + ": cannot write the vocabulary file");
-  for (const auto& t : tokens_) out << t << '\n';
-  out.flush();
-  if (!out) throw DataError(path + ": write failed");
+  std::string text;
+  for (const auto& t : tokens_) text += t + '\n';
+  write_file_atomic(path, text);  // OutputError naming the path on failure
 }
 
 int32_t Vocabulary::index(const std::string& token) const {

@@ -16,6 +16,8 @@ namespace momp {
 class Vocabulary {
  public:
   enum class Kind { source, gloss };
+  /// An empty source vocabulary: a placeholder until one is built or loaded into it.
+  Vocabulary() : kind_(Kind::source) {}
 
   /// Builds from line-per-sequence strings (whitespace-separated tokens). Gloss lines are used
   /// as given: clean raw annotation first (the loader with data.gloss_cleanup: phoenix and
@@ -25,7 +27,8 @@ class Vocabulary {
   /// file lists them (JoeyNMT's rule); an empty line or a repeated token is a DataError
   /// naming file:line.
   static Vocabulary load(const std::string& path, Kind kind);
-  /// Writes one token per line, specials first. Throws DataError when the file cannot be written.
+  /// Writes one token per line, specials first, atomically (write_file_atomic; OutputError
+  /// naming the file when it cannot be written).
   void save(const std::string& path) const;
 
   Kind kind() const { return kind_; }

@@ -176,6 +176,7 @@ class RegLossCase : public OpCase {
     const double n = double(b_ * t_ * c_);
     return o_.scale * (o_.normalisation == RegNorm::pt           ? 1.0 / (n * b_)
                        : o_.normalisation == RegNorm::valid_mean ? 1.0 / n
+                       : o_.normalisation == RegNorm::frame_mean ? double(c_) / n
                                                                  : 1.0);
   }
   void run() override {
@@ -202,6 +203,7 @@ class RegLossCase : public OpCase {
     double div = 1;
     if (o_.normalisation == RegNorm::pt) div = double(n) * double(b_);
     if (o_.normalisation == RegNorm::valid_mean) div = (double)count;
+    if (o_.normalisation == RegNorm::frame_mean) div = (double)count / (double)c_;
     const double f = div == 0 ? 0.0 : o_.scale / div;
     std::vector<double> grad(n), acc(n);
     for (size_t i = 0; i < n; ++i) {
@@ -258,7 +260,7 @@ std::vector<std::unique_ptr<OpCase>> make_reg(CaseScope scope) {
     for (S s : full)
       for (auto k : {RegKind::mse, RegKind::l1})
         for (auto m : {RegMask::nonzero, RegMask::lengths})
-          for (auto n : {RegNorm::pt, RegNorm::valid_mean, RegNorm::sum})
+          for (auto n : {RegNorm::pt, RegNorm::valid_mean, RegNorm::frame_mean, RegNorm::sum})
             cases.push_back(std::make_unique<RegLossCase>(s.b, s.t, s.c, opts(k, m, n)));
     int i = 0;
     for (S s : edges) {  // one rotating combination each

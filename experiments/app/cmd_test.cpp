@@ -1,0 +1,86 @@
+// `momp test CONFIG [--ckpt FILE] [--set k=v]...`: DTW-MJE of the trained model (the run's
+// best.ckpt unless --ckpt) on the dev and test splits in both timing modes (docs/design.md,
+// Inference and evaluation), beside the mean-pose baseline, printed and written as
+// <model_dir>/test_<checkpoint>.json.
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/atomic_output.hpp"
+#include "experiments/app/command.hpp"
+#include "experiments/data/data_config.hpp"
+#include "experiments/eval/pose_eval.hpp"
+#include "experiments/train/trained_model.hpp"
+
+namespace momp {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct TestArgs {
+  std::string config, ckpt;
+  std::vector<std::string> overrides;
+  size_t batch_size = 32;
+};
+
+int run_test(const TestArgs& a) {
+  ConfigNode root = ConfigNode::load_file(a.config);
+  for (const auto& o : a.overrides) root.apply_override(o);
+  Device& device = *cli_device();
+  TrainedModel m = load_trained_model(device, root, a.ckpt);
+  const DataConfig data = DataConfig::from_config(root);
+  const Split train = data.load("train");
+  const std::vector<float> mean = mean_frame(train);
+  const MixtureRun run = m.built.model->default_run();
+
+  nlohmann::json out;
+  out["checkpoint"] = m.checkpoint;
+  out["step"] = m.state.value("step", 0);
+  out["config"] = a.config;
+  std::printf("checkpoint %s (step %llu)\n", m.checkpoint.c_str(),
+              (unsigned long long)out["step"].get<uint64_t>());
+  std::printf("%-6s %-7s %10s %10s %8s %9s\n", "split", "timing", "DTW-MJE", "mean-pose", "ratio", "seconds");
+  for (const char* split_name : {"dev", "test"}) {
+    const Split split = data.load(split_name);
+    const EncodedSplit enc = encode_split(split, m.vocabs, data.src);
+    const double baseline = mean_pose_dtw(mean, split);
+    out[split_name]["mean_pose_dtw"] = baseline;
+    out[split_name]["sequences"] = split.sequences.size();
+    for (Timing timing : {Timing::gt, Timing::free}) {
+      PoseEvalOptions o;
+      o.timing = timing;
+      o.batch_size = a.batch_size;
+      o.stop_threshold = free_running_threshold(std::max<size_t>(m.max_train_frames, 1));
+      // Both modes start from the reference's first frame; free then runs on its own counter.
+      const PoseEvalResult r = evaluate_dtw(device, *m.built.model, run, enc, o);
+      out[split_name][timing_name(timing)] = {{"dtw", r.dtw}, {"frames", r.frames}, {"seconds", r.seconds}};
+      std::printf("%-6s %-7s %10.4f %10.4f %8.3f %9.2f\n", split_name, timing_name(timing), r.dtw, baseline,
+                  r.dtw / baseline, r.seconds);
+    }
+  }
+  const std::string path =
+      (fs::path(m.run_dir) / ("test_" + fs::path(m.checkpoint).stem().string() + ".json")).string();
+  write_file_atomic(path, out.dump(2) + "\n");
+  std::printf("wrote %s\n", path.c_str());
+  return 0;
+}
+
+std::function<int()> setup_test(CLI::App& sub) {
+  auto a = std::make_shared<TestArgs>();
+  sub.add_option("config", a->config, "the experiment YAML the run was trained with")->required();
+  sub.add_option("--ckpt", a->ckpt, "checkpoint (default: <training.model_dir>/best.ckpt)");
+  sub.add_option("--set", a->overrides, "override a key (value parsed as YAML)");
+  sub.add_option("--batch-size", a->batch_size, "sentences decoded together (default 32)")
+      ->check(CLI::PositiveNumber);
+  return [a] { return run_test(*a); };
+}
+
+MOMP_REGISTER(Command, "test",
+              Command{50, "DTW-MJE of a trained model on dev and test (gt and free timing)", setup_test});
+
+}  // namespace
+}  // namespace momp

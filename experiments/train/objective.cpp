@@ -1,0 +1,53 @@
+#include "experiments/train/objective.hpp"
+
+#include "core/ag_ops.hpp"
+
+namespace momp {
+
+std::vector<bool> apply_plan(ParamGroups& groups, const StepPlan& plan) {
+  std::vector<bool> active;
+  for (const auto& g : groups.all()) {
+    const bool on = plan.frozen_groups.count(g->name()) == 0;
+    g->set_requires_grad(on);
+    active.push_back(on);
+  }
+  for (const auto& name : plan.frozen_groups)
+    MOMP_CHECK(groups.find(name), "stage plan freezes the unknown parameter group '" << name << "'");
+  return active;
+}
+
+void check_loss_weights(const TrainingConfig& config, const LossTerms& terms) {
+  for (const auto& [name, weight] : config.loss_weights) {
+    bool found = false;
+    std::string produced;
+    for (const auto& t : terms) {
+      found = found || t.first == name;
+      produced += (produced.empty() ? "" : ", ") + t.first;
+    }
+    (void)weight;
+    if (!found)
+      throw ConfigError("training.loss_weights: '" + name +
+                        "' is no loss term of this model (its terms: " + produced + ")");
+  }
+}
+
+StepForward forward_objective(Tape& tape, Model& model, const StepPlan& plan, const DeviceBatch& batch,
+                              const TrainingConfig& config) {
+  StepForward f;
+  f.out = model.forward(tape, batch.model, plan.run);
+  LossTargets targets = batch.targets;
+  targets.regression = config.regression;
+  f.terms = model.losses(tape, f.out, targets);
+  for (const auto& [name, term] : f.terms) {
+    const double planned = plan.skipped_terms.count(name) ? 0.0 : config.weight_of(name);
+    f.in_objective.push_back(planned != 0.0);
+    if (planned == 0.0 && !term.requires_grad()) continue;
+    Var weighted = planned == 1.0 ? term : scale(tape, term, (float)planned);
+    f.total = f.total.defined() ? add(tape, f.total, weighted) : weighted;
+  }
+  MOMP_REQUIRE(f.total.defined(), ConfigError,
+               "training: step plan '" << plan.phase << "' leaves no loss term with a non-zero weight");
+  return f;
+}
+
+}  // namespace momp
