@@ -4,8 +4,8 @@
 # (d 128, 2 heads, ff 512).
 #   momp describe configs/momp_t2p.yaml
 # data: is the rendered synth-phoenix corpus (`momp synth configs/synth_phoenix.yaml`).
-# The training: (BCD stage, loss weights, learning rates) and testing: sections come with the
-# trainer, which does not exist yet.
+#   momp train configs/momp_t2p.yaml          # into runs/momp_t2p (training.model_dir)
+#   momp test configs/momp_t2p.yaml           # DTW-MJE of runs/momp_t2p/best.ckpt
 data:
   # Source side: text (Text-to-Pose) or gloss (Gloss-to-Pose). Default text.
   src: text
@@ -127,3 +127,72 @@ model:
       dropout: 0.0
       # Default false.
       positional_encoding: false
+
+training:
+  # The optimizer stage (docs/training.md, Stages): joint (every group, every step), bcd (the
+  # paper's block coordinate descent), em (bcd's cycle with F steps on the soft blend).
+  stage:
+    type: bcd
+    # F steps per G step. Default 3 (the paper's best).
+    f_per_g: 3
+    # Chance of a uniformly random expert in F steps, annealed linearly from eps_start to
+    # eps_end over eps_steps steps (default half of max_steps). Defaults 0.5, 0.0.
+    eps_start: 0.5
+    eps_end: 0.0
+    # The group that G steps train and F steps freeze. Default gating.
+    gating_group: gating
+  # Weight of each loss term by name; terms not listed weigh 1 (docs/layers.md, Loss terms).
+  # The paper's best T2P: lambda_T (ctc) 2, lambda_A (regression) 1; balance, variance 1.
+  loss_weights: {ctc: 2, regression: 1, balance: 1, variance: 1}
+  # The regression terms: kind mse | l1; mask lengths | nonzero (PT's target != 0);
+  # normalisation frame_mean (squared error summed over a frame, mean over valid frames; the
+  # default, docs/training.md, Loss scales), valid_mean, pt (PT's SSE / (B T 151) / B), sum.
+  regression: {kind: mse, mask: lengths, normalisation: frame_mean}
+  # adam | adamw. Default adam.
+  optimizer: adam
+  # Learning rate of every group not in group_learning_rates. Default 0.001.
+  learning_rate: 0.001
+  # Per named parameter group; the paper: 1e-4 for the gating network.
+  group_learning_rates: {gating: 0.0001}
+  # Training stops once stop_group's rate falls below this. Default 0.0002 (PT).
+  learning_rate_min: 0.0002
+  # The group the stop rule reads (not gating, whose 1e-4 is already below the minimum).
+  # Default main.
+  stop_group: main
+  # Adam's betas, eps and (coupled, PyTorch Adam) weight decay. Defaults [0.9, 0.999], 1e-8, 0.
+  adam_betas: [0.9, 0.999]
+  adam_eps: 1.0e-8
+  weight_decay: 0.0
+  # Gradient-norm clipping over the groups updated in a step; 0 disables. Default 5.0 (PT).
+  clip_grad_norm: 5.0
+  # plateau (PT's ReduceLROnPlateau on the validation DTW) or none. Default plateau.
+  scheduling: plateau
+  # Validations without improvement before the rates are multiplied by decrease_factor.
+  # Defaults 7, 0.7 (PT).
+  patience: 7
+  decrease_factor: 0.7
+  # Steps to train (a step is one batch; bcd: F and G steps alike). Required.
+  max_steps: 40000
+  # Sentences per batch (the paper does not say). Default 32.
+  batch_size: 32
+  # Reshuffle the length-sorted pools every epoch. Default true.
+  shuffle: true
+  # Seed of initialisation, batch order, dropout, noise and expert sampling. Default 27 (PT).
+  random_seed: 27
+  # Steps between validations; each saves a checkpoint. Default 1000.
+  validation_freq: 1000
+  # Dev sequences decoded per validation (the first n; 0: all). Default 32.
+  validation_sentences: 32
+  # Model selection and the plateau schedule read this (lower is better). Choices: dtw.
+  eval_metric: dtw
+  # Steps between progress lines (and loss reads from the device). Default 100.
+  logging_freq: 100
+  # Per-term gradient norms per module at every validation (costs one forward and backward
+  # per term). Default true.
+  diagnose_gradients: true
+  # The run directory. Required.
+  model_dir: runs/momp_t2p
+  # Numbered checkpoints kept besides best. Default 3.
+  keep_last_ckpts: 3
+  # Empty an existing run directory instead of refusing it (--overwrite). Default false.
+  overwrite: false

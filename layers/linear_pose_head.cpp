@@ -23,7 +23,8 @@ void LinearPoseHead::forward(Tape& tape, const Var& r, const Tensor&, const Mixt
 }
 
 void LinearPoseHead::losses(Tape& tape, const Outputs& out, const LossTargets& targets, LossTerms& terms) {
-  terms.emplace_back("regression", reg_loss(tape, out.get("frames"), targets.frames, targets.regression));
+  terms.emplace_back("regression",
+                     reg_loss(tape, out.get("frames"), targets.frames, targets.regression, targets.lengths));
 }
 
 MOMP_REGISTER_LAYER(PoseHead, "linear", LinearPoseHead);

@@ -62,7 +62,8 @@ void MdnPoseHead::losses(Tape& tape, const Outputs& out, const LossTargets& targ
   mo.var_floor = options_.var_floor;
   terms.emplace_back("mdn_nll", mdn_nll(tape, out.get("mdn_logits"), out.get("mdn_mean"),
                                         out.get("mdn_log_var"), joints, targets.lengths, mo));
-  terms.emplace_back("regression", reg_loss(tape, out.get("counter"), counter, targets.regression));
+  terms.emplace_back("regression",
+                     reg_loss(tape, out.get("counter"), counter, targets.regression, targets.lengths));
 }
 
 MOMP_REGISTER_LAYER(PoseHead, "mdn", MdnPoseHead);

@@ -148,7 +148,8 @@ void MotionPrimitives::forward(Tape& tape, const Var& r, const Tensor& lengths, 
 }
 
 void MotionPrimitives::losses(Tape& tape, const Outputs& out, const LossTargets& targets, LossTerms& terms) {
-  terms.emplace_back("regression", reg_loss(tape, out.get("frames"), targets.frames, targets.regression));
+  terms.emplace_back("regression",
+                     reg_loss(tape, out.get("frames"), targets.frames, targets.regression, targets.lengths));
   Var both = alpha_losses(tape, out.get("alpha"), targets.lengths, options_.literal_eq9_eq10);
   terms.emplace_back("balance", slice(tape, both, 0, 0, 1));
   terms.emplace_back("variance", slice(tape, both, 0, 1, 2));

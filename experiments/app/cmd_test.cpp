@@ -1,7 +1,8 @@
 // `momp test CONFIG [--ckpt FILE] [--set k=v]...`: DTW-MJE of the trained model (the run's
 // best.ckpt unless --ckpt) on the dev and test splits in both timing modes (docs/design.md,
 // Inference and evaluation), beside the mean-pose baseline, printed and written as
-// <model_dir>/test_<checkpoint>.json.
+// <model_dir>/test_<checkpoint>.json. --require-ratio R exits 3 unless the dev DTW (gt timing)
+// is at most R times the mean-pose baseline's.
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -25,7 +26,10 @@ struct TestArgs {
   std::string config, ckpt;
   std::vector<std::string> overrides;
   size_t batch_size = 32;
+  double require_ratio = 0.0;
 };
+
+constexpr int kExitAboveRatio = 3;
 
 int run_test(const TestArgs& a) {
   ConfigNode root = ConfigNode::load_file(a.config);
@@ -66,6 +70,13 @@ int run_test(const TestArgs& a) {
       (fs::path(m.run_dir) / ("test_" + fs::path(m.checkpoint).stem().string() + ".json")).string();
   write_file_atomic(path, out.dump(2) + "\n");
   std::printf("wrote %s\n", path.c_str());
+  if (a.require_ratio > 0) {
+    const double ratio = out["dev"]["gt"]["dtw"].get<double>() / out["dev"]["mean_pose_dtw"].get<double>();
+    const bool ok = ratio <= a.require_ratio;
+    std::printf("dev DTW (gt timing) / mean-pose baseline = %.3f, required <= %.3f: %s\n", ratio,
+                a.require_ratio, ok ? "ok" : "FAILED");
+    if (!ok) return kExitAboveRatio;
+  }
   return 0;
 }
 
@@ -75,6 +86,10 @@ std::function<int()> setup_test(CLI::App& sub) {
   sub.add_option("--ckpt", a->ckpt, "checkpoint (default: <training.model_dir>/best.ckpt)");
   sub.add_option("--set", a->overrides, "override a key (value parsed as YAML)");
   sub.add_option("--batch-size", a->batch_size, "sentences decoded together (default 32)")
+      ->check(CLI::PositiveNumber);
+  sub.add_option(
+         "--require-ratio", a->require_ratio,
+         "exit 3 unless dev DTW (gt timing) <= this x the mean-pose baseline's (the quickstart's check)")
       ->check(CLI::PositiveNumber);
   return [a] { return run_test(*a); };
 }

@@ -1,0 +1,43 @@
+# The quickstart (README, experiments/quickstart.sh): a small MOMP text-to-pose model trained
+# with the paper's BCD schedule on synth-quickstart, the corpus momp renders from its built-in
+# weather grammar. On 2 cores it trains in a few minutes and must end at most 0.8x the
+# mean-pose baseline's dev DTW (gt timing).
+#   momp synth configs/quickstart.yaml --out runs/quickstart/data   # or: the script does it all
+#   momp train configs/quickstart.yaml
+#   momp test configs/quickstart.yaml --require-ratio 0.8
+# The keys are those of configs/momp_t2p.yaml (commented there); sizes are smaller here.
+
+synth:
+  corpus: synth-quickstart
+  seed: 1
+  sizes: {train: 2000, dev: 200, test: 200}
+
+data:
+  src: text
+  train: runs/quickstart/data/train
+  dev: runs/quickstart/data/dev
+  test: runs/quickstart/data/test
+
+model:
+  type: momp
+  gaussian_noise: true
+  noise_rate: 5
+  aux_head: {type: ctc}
+  encoder: {num_layers: 2, num_heads: 4, hidden_size: 128, ff_size: 256, pt_fixed_ff_dropout: true}
+  decoder: {num_layers: 2, num_heads: 4, hidden_size: 128, ff_size: 256, pt_fixed_ff_dropout: true}
+  pose_head:
+    type: motion_primitives
+    num_experts: 4
+    expert: {type: causal_transformer, hidden_size: 64, num_layers: 1, num_heads: 2, ff_size: 128}
+    gating: {type: causal_transformer, hidden_size: 64, num_layers: 1, num_heads: 2, ff_size: 128}
+
+training:
+  stage: {type: bcd, f_per_g: 3, eps_start: 0.5, eps_end: 0.0}
+  loss_weights: {ctc: 2, regression: 1, balance: 1, variance: 1}
+  group_learning_rates: {gating: 0.0001}
+  max_steps: 2000
+  batch_size: 32
+  validation_freq: 500
+  validation_sentences: 64
+  logging_freq: 50
+  model_dir: runs/quickstart/run
