@@ -215,21 +215,65 @@ Var moe_select(Tape& tape, const Var& ye, const Tensor& choice, size_t F) {
   return out;
 }
 
-Tensor choose_expert(const Tensor& alpha, float eps, bool argmax, const RngKey& key) {
+namespace {
+
+// Checks the optional int32 [K] mask of choose_expert and mix_uniform.
+void check_mask(const char* op, const Tensor& masked, size_t K) {
+  if (!masked.defined()) return;
+  MOMP_REQUIRE(masked.dtype() == DType::i32, ShapeError, op << ": masked must be int32");
+  check_shape(op, "masked", masked, {K});
+}
+
+}  // namespace
+
+Tensor choose_expert(const Tensor& alpha, const Tensor& masked, float eps, bool argmax, const RngKey& key) {
   MOMP_REQUIRE(alpha.rank() >= 1 && alpha.shape().back() > 0, ShapeError,
                "choose_expert: alpha has shape " << shape_str(alpha.shape()));
   MOMP_REQUIRE(eps >= 0.0f && eps <= 1.0f, ShapeError,
                "choose_expert: eps = " << eps << " is outside [0, 1]");
   const size_t K = alpha.shape().back(), rows = alpha.numel() / K;
+  check_mask("choose_expert", masked, K);
   Shape s = alpha.shape();
   s.pop_back();
   Tensor choice = Tensor::empty(alpha.device(), s, DType::i32);
+  // Without a mask the kernel reads no mask element: alpha stands in as a valid buffer.
+  const Tensor& mask_arg = masked.defined() ? masked : alpha;
   if (rows)
     alpha.device()
         .kernel("moe", "choose_expert")
-        .launch(rows, kLocal, (unsigned)rows, (unsigned)K, alpha, eps, argmax ? 1 : 0, key.seed, key.step,
-                (unsigned)key.op, choice);
+        .launch(rows, kLocal, (unsigned)rows, (unsigned)K, alpha, eps, masked.defined() ? 1 : 0, mask_arg,
+                argmax ? 1 : 0, key.seed, key.step, (unsigned)key.op, choice);
   return choice;
+}
+
+Var mix_uniform(Tape& tape, const Var& alpha, float eps, const Tensor& masked) {
+  MOMP_REQUIRE(alpha.value().rank() >= 1 && last_dim(alpha) > 0, ShapeError,
+               "mix_uniform: alpha has shape " << shape_str(alpha.shape()));
+  MOMP_REQUIRE(eps >= 0.0f && eps <= 1.0f, ShapeError, "mix_uniform: eps = " << eps << " is outside [0, 1]");
+  const size_t K = last_dim(alpha), n = alpha.value().numel();
+  check_mask("mix_uniform", masked, K);
+  Device& d = tape.device();
+  Tensor y = Tensor::empty(d, alpha.shape());
+  const int has_mask = masked.defined() ? 1 : 0;
+  // Without a mask the kernels read no mask element: alpha stands in as a valid buffer (not y,
+  // which the forward writes through a restrict pointer).
+  const Tensor mask_arg = masked.defined() ? masked : alpha.value();
+  if (n)
+    d.kernel("moe", "mix_uniform_forward")
+        .launch(items(n), kLocal, (unsigned)n, (unsigned)K, alpha.value(), eps, has_mask, mask_arg, y);
+  Var out = make_output(tape, y, {&alpha});
+  if (out.requires_grad())
+    tape.record([alpha, out, eps, has_mask, mask_arg, n, K] {
+      float beta;
+      Tensor da = alpha.grad_target(beta);
+      if (n)
+        out.value()
+            .device()
+            .kernel("moe", "mix_uniform_backward")
+            .launch(items(n), kLocal, (unsigned)n, (unsigned)K, out.grad(), eps, has_mask, mask_arg, beta,
+                    da);
+    });
+  return out;
 }
 
 Var mask_logits(Tape& tape, const Var& logits, const Tensor& masked) {

@@ -30,10 +30,17 @@ Var moe_blend(Tape& tape, const Var& ye, const Var& alpha, size_t frame_size);
 /// dye_k = M_k dy with M the one-hot of choice; no gradient to anything else.
 Var moe_select(Tape& tape, const Var& ye, const Tensor& choice, size_t frame_size);
 
-/// Per-frame expert: a draw from (1 - eps) alpha + eps / K with element r of the Philox stream
-/// `key` (argmax false), or the first largest alpha (argmax true). alpha [..., K]; returns
+/// Per-frame expert: a draw from (1 - eps) alpha + eps / K_active over the unmasked experts with
+/// element r of the Philox stream `key` (argmax false), or the first largest alpha among them
+/// (argmax true). alpha [..., K]; masked: int32 [K] (masked[k] != 0: expert k is never
+/// chosen, whatever eps and its alpha) or undefined (none masked; then K_active = K). Returns
 /// int32 with alpha's shape minus the last dimension. Not differentiable.
-Tensor choose_expert(const Tensor& alpha, float eps, bool argmax, const RngKey& key);
+Tensor choose_expert(const Tensor& alpha, const Tensor& masked, float eps, bool argmax, const RngKey& key);
+
+/// The blend weights with a uniform share: alpha' = (1 - eps) alpha + eps / K_active on the
+/// unmasked experts and exactly 0 on the masked ones (masked as for choose_expert). alpha [..., K].
+/// Backward: dalpha = (1 - eps) dalpha' on the unmasked experts, 0 on the masked ones.
+Var mix_uniform(Tape& tape, const Var& alpha, float eps, const Tensor& masked);
 
 /// logits with the experts whose masked[k] != 0 set to -1e30 (softmax gives them exactly 0).
 /// masked: int32 [K]. Gradient: dy where not masked, 0 where masked.

@@ -1,7 +1,8 @@
 // Mixture of motion primitives (core/ag_moe.hpp, docs/moe.md): the per-group affine of the
 // grouped layer norm, the soft blend and hard selection of expert frames with their backwards,
-// the per-frame expert choice (Philox sample or argmax), logit masking, and the balance and
-// variance losses on alpha. Expert outputs are [R, K, F] (row r = one frame), alpha [R, K].
+// the per-frame expert choice (Philox sample or argmax), the uniform share of the blend weights,
+// logit masking, and the balance and variance losses on alpha. Expert outputs are [R, K, F]
+// (row r = one frame), alpha [R, K].
 // Every reduction runs in a fixed order in one work-item: same bits on every run.
 // Tunables: none (the host launches fixed 1-D groups of 64; PER_ITEM is mirrored in ag_moe.cpp).
 #include "common.h"
@@ -124,34 +125,82 @@ __kernel void select_backward(const uint rows, const uint K, const uint F, CTENS
   }
 }
 
-// choice[r] ~ (1 - eps) alpha[r] + eps / K from element r of the Philox stream (seed, step, op):
-// the first k whose cumulative probability reaches u * total, u in (0, 1]. argmax != 0 takes
-// the first largest alpha instead.
+// The number of experts with masked[k] == 0 (all K when has_mask == 0: `masked` is not read).
+inline uint active_experts(const uint K, const int has_mask, __global const int* masked) {
+  uint n = K;
+  if (has_mask)
+    for (uint k = 0; k < K; ++k) n -= masked[k] != 0 ? 1u : 0u;
+  return n;
+}
+
+// choice[r] ~ p[r] = (1 - eps) alpha[r] + eps / K_active over the unmasked experts (0 on the
+// masked ones, whatever their alpha), from element r of the Philox stream (seed, step, op): the
+// first unmasked k whose cumulative p reaches u * total, u in (0, 1]. Masked experts are skipped,
+// not weighted 0, so none is ever picked (not even by rounding at eps = 1). argmax != 0 takes
+// the first largest alpha among the unmasked experts instead. has_mask == 0: no expert masked.
 __kernel void choose_expert(const uint rows, const uint K, CTENSOR(float, alpha), const float eps,
-                            const int argmax, const ulong seed, const ulong step, const uint op,
-                            TENSOR(int, choice)) {
+                            const int has_mask, CTENSOR(int, masked), const int argmax,
+                            const ulong seed, const ulong step, const uint op, TENSOR(int, choice)) {
   const uint r = get_global_id(0);
   if (r >= rows) return;
   __global const float* a = AT(alpha) + (ulong)r * K;
-  int pick = 0;
+  __global const int* m = AT(masked);
+  int pick = -1;
   if (argmax) {
-    for (uint k = 1; k < K; ++k)
-      if (a[k] > a[pick]) pick = (int)k;
+    for (uint k = 0; k < K; ++k)
+      if (!(has_mask && m[k]) && (pick < 0 || a[k] > a[pick])) pick = (int)k;
   } else {
+    const float share = eps / (float)active_experts(K, has_mask, m);
     float total = 0.0f;
-    for (uint k = 0; k < K; ++k) total += (1.0f - eps) * a[k] + eps / (float)K;
+    for (uint k = 0; k < K; ++k)
+      if (!(has_mask && m[k])) total += (1.0f - eps) * a[k] + share;
     const float target = momp_uniform(momp_random_at(seed, step, op, r)) * total;
     float c = 0.0f;
-    pick = (int)K - 1;
+    int last = -1;
     for (uint k = 0; k < K; ++k) {
-      c += (1.0f - eps) * a[k] + eps / (float)K;
+      if (has_mask && m[k]) continue;
+      last = (int)k;
+      c += (1.0f - eps) * a[k] + share;
       if (c >= target) {
         pick = (int)k;
         break;
       }
     }
+    if (pick < 0) pick = last;  // rounding left c below target: the last unmasked expert
   }
   AT(choice)[r] = pick;
+}
+
+// Blend weights with the uniform share (element i = (r, k)): y = masked[k] ? 0 :
+// (1 - eps) alpha + eps / K_active. has_mask == 0: no expert masked.
+__kernel void mix_uniform_forward(const uint n, const uint K, CTENSOR(float, alpha), const float eps,
+                                  const int has_mask, CTENSOR(int, masked), TENSOR(float, y)) {
+  const uint base = get_global_id(0) * PER_ITEM;
+  if (base >= n) return;
+  const uint end = min(base + PER_ITEM, n);
+  __global const int* m = AT(masked);
+  const float share = eps / (float)active_experts(K, has_mask, m);
+  uint k = base % K;
+  for (uint i = base; i < end; ++i) {
+    AT(y)[i] = has_mask && m[k] ? 0.0f : (1.0f - eps) * AT(alpha)[i] + share;
+    if (++k == K) k = 0;
+  }
+}
+
+// dalpha = beta * dalpha + (masked[k] ? 0 : (1 - eps) dy).
+__kernel void mix_uniform_backward(const uint n, const uint K, CTENSOR(float, dy), const float eps,
+                                   const int has_mask, CTENSOR(int, masked), const float beta,
+                                   TENSOR(float, dalpha)) {
+  const uint base = get_global_id(0) * PER_ITEM;
+  if (base >= n) return;
+  const uint end = min(base + PER_ITEM, n);
+  __global const int* m = AT(masked);
+  uint k = base % K;
+  for (uint i = base; i < end; ++i) {
+    const float v = has_mask && m[k] ? 0.0f : (1.0f - eps) * AT(dy)[i];
+    AT(dalpha)[i] = beta == 0.0f ? v : beta * AT(dalpha)[i] + v;
+    if (++k == K) k = 0;
+  }
 }
 
 // y = masked[i % K] ? -1e30 : x (the softmax of a masked logit is then exactly 0).

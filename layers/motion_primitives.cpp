@@ -93,9 +93,9 @@ std::string MotionPrimitives::describe() const {
          mixture_mode_name(options_.mode) + ", gating in group '" + gating_group_->name() + "'";
 }
 
-Var MotionPrimitives::gate(Tape& tape, const Var& logits, const MixtureRun& run) const {
+Tensor MotionPrimitives::mask(Device& device, const MixtureRun& run) const {
   const size_t K = options_.num_experts;
-  if (run.masked_experts.empty()) return softmax(tape, logits);
+  if (run.masked_experts.empty()) return Tensor();
   if (run.masked_experts != mask_list_ || !mask_.defined()) {
     // Uploaded once per distinct list, so a decode loop does no host transfer per step.
     std::vector<int32_t> masked(K, 0);
@@ -107,26 +107,32 @@ Var MotionPrimitives::gate(Tape& tape, const Var& logits, const MixtureRun& run)
     size_t active = 0;
     for (int32_t m : masked) active += m == 0;
     MOMP_REQUIRE(active > 0, ConfigError, path() << ": masking every expert leaves nothing to blend");
-    mask_ = Tensor::from_host_i32(tape.device(), {K}, masked);
+    mask_ = Tensor::from_host_i32(device, {K}, masked);
     mask_list_ = run.masked_experts;
   }
-  return softmax(tape, mask_logits(tape, logits, mask_));
+  return mask_;
+}
+
+Var MotionPrimitives::gate(Tape& tape, const Var& logits, const MixtureRun& run) const {
+  Tensor masked = mask(tape.device(), run);
+  return softmax(tape, masked.defined() ? mask_logits(tape, logits, masked) : logits);
 }
 
 void MotionPrimitives::combine(Tape& tape, const Var& ye, const Var& alpha, const MixtureRun& run,
                                Outputs& out) const {
   out.set("alpha", alpha);
   out.set("experts", ye);
+  const Tensor masked = mask(tape.device(), run);
   Tensor choice;
   switch (run.mode) {
     case MixtureMode::blend:
       out.set("frames", moe_blend(tape, ye, alpha, frame_size_));
       return;
     case MixtureMode::sample:
-      choice = choose_expert(alpha.value(), run.epsilon, false, next_rng_key(tape));
+      choice = choose_expert(alpha.value(), masked, run.epsilon, false, next_rng_key(tape));
       break;
     case MixtureMode::argmax:
-      choice = choose_expert(alpha.value(), 0.0f, true, RngKey{});
+      choice = choose_expert(alpha.value(), masked, 0.0f, true, RngKey{});
       break;
   }
   out.set("choice", Var::constant(choice));

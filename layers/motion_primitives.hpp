@@ -3,10 +3,11 @@
 // docs/moe.md): K experts and a gating network, each a mixture network built by type from its
 // own `expert:` / `gating:` section (`causal_transformer` by default, `mlp` for per-frame MLPs).
 // The K experts are one network with K groups, so they run in the same launches whatever their
-// type. Modes: blend (soft, eq. 6), sample (one expert per frame from (1 - eps) alpha + eps / K,
-// Philox-keyed, gradient only to the chosen expert), argmax; experts can be masked (logit ->
-// -1e30). The gating network's parameters go to their own group (`gating_group`, default
-// "gating": its own learning rate, frozen in F steps).
+// type. Modes: blend (soft, eq. 6), sample (one expert per frame from (1 - eps) alpha +
+// eps / K_active over the K_active unmasked experts, Philox-keyed, gradient only to the chosen
+// expert), argmax; experts can be masked (logit -> -1e30; a masked expert is never chosen,
+// whatever eps). The gating network's parameters go to their own group (`gating_group`,
+// default "gating": its own learning rate, frozen in F steps).
 #pragma once
 #include <vector>
 
@@ -52,6 +53,8 @@ class MotionPrimitives : public PoseHead {
   ParamGroup& gating_group() const { return *gating_group_; }
 
  private:
+  /// The int32 [K] mask of run.masked_experts (cached per list), undefined when none is masked.
+  Tensor mask(Device& device, const MixtureRun& run) const;
   Var gate(Tape& tape, const Var& logits, const MixtureRun& run) const;  ///< mask + softmax
   void combine(Tape& tape, const Var& ye, const Var& alpha, const MixtureRun& run, Outputs& out) const;
   Options options_;

@@ -233,42 +233,118 @@ TEST_CASE("moe_blend and moe_select: forward and backward against finite differe
       1e-2, 1e-3);
 }
 
-TEST_CASE("choose_expert replays the host Philox draw and argmax takes the first largest", "[moe]") {
+TEST_CASE("choose_expert replays the host Philox draw, skips masked experts, argmax takes the first largest",
+          "[moe]") {
   Device& d = test_device();
   const size_t rows = 333, K = 5;
   HostRng rng(6);
+  // Masked experts keep a non-zero alpha here: the draw must ignore it, not rely on the softmax.
   auto alpha = softmax_rows(rng.uniform_vector(rows * K, -2, 2), K);
   Tensor a = Tensor::from_host(d, {rows, K}, alpha);
+  const std::vector<int32_t> mask13 = {0, 1, 0, 1, 0};
   RngKey key{11, 7, 3};
-  for (float eps : {0.0f, 0.25f, 1.0f}) {
-    auto c = choose_expert(a, eps, false, key).to_host_i32();
-    for (size_t r = 0; r < rows; ++r) {
-      float total = 0, acc = 0;
-      for (size_t k = 0; k < K; ++k) total += (1.0f - eps) * alpha[r * K + k] + eps / (float)K;
-      float target = uniform_from_bits(random_at(key.seed, key.step, key.op, (uint32_t)r)) * total;
-      int pick = (int)K - 1;
-      for (size_t k = 0; k < K; ++k) {
-        acc += (1.0f - eps) * alpha[r * K + k] + eps / (float)K;
-        if (acc >= target) {
-          pick = (int)k;
-          break;
+  for (bool with_mask : {false, true}) {
+    const std::vector<int32_t> masked = with_mask ? mask13 : std::vector<int32_t>(K, 0);
+    Tensor mask = with_mask ? Tensor::from_host_i32(d, {K}, mask13) : Tensor();
+    const size_t active = with_mask ? 3 : K;
+    for (float eps : {0.0f, 0.25f, 1.0f}) {
+      INFO("mask " << with_mask << " eps " << eps);
+      auto c = choose_expert(a, mask, eps, false, key).to_host_i32();
+      // The kernel's float arithmetic in its order: the same pick to the bit.
+      const float share = eps / (float)active;
+      for (size_t r = 0; r < rows; ++r) {
+        float total = 0, acc = 0;
+        for (size_t k = 0; k < K; ++k)
+          if (!masked[k]) total += (1.0f - eps) * alpha[r * K + k] + share;
+        float target = uniform_from_bits(random_at(key.seed, key.step, key.op, (uint32_t)r)) * total;
+        int pick = -1, last = -1;
+        for (size_t k = 0; k < K && pick < 0; ++k) {
+          if (masked[k]) continue;
+          last = (int)k;
+          acc += (1.0f - eps) * alpha[r * K + k] + share;
+          if (acc >= target) pick = (int)k;
         }
+        if (pick < 0) pick = last;
+        REQUIRE(c[r] == pick);
+        REQUIRE(masked[(size_t)c[r]] == 0);
       }
-      REQUIRE(c[r] == pick);
+    }
+    auto am = choose_expert(a, mask, 0.0f, true, key).to_host_i32();
+    for (size_t r = 0; r < rows; ++r) {
+      REQUIRE(masked[(size_t)am[r]] == 0);
+      for (size_t k = 0; k < K; ++k)
+        if (!masked[k]) CHECK(alpha[r * K + k] <= alpha[r * K + (size_t)am[r]]);
     }
   }
-  auto am = choose_expert(a, 0.0f, true, key).to_host_i32();
-  for (size_t r = 0; r < rows; ++r)
-    for (size_t k = 0; k < K; ++k) CHECK(alpha[r * K + k] <= alpha[r * K + (size_t)am[r]]);
   // The frequencies follow (1 - eps) alpha + eps / K over many draws of one distribution.
   const size_t n = 20000;
   std::vector<float> one(n * K);
   for (size_t r = 0; r < n; ++r)
     for (size_t k = 0; k < K; ++k) one[r * K + k] = alpha[k];
-  auto c = choose_expert(Tensor::from_host(d, {n, K}, one), 0.5f, false, key).to_host_i32();
+  auto c = choose_expert(Tensor::from_host(d, {n, K}, one), Tensor(), 0.5f, false, key).to_host_i32();
   std::vector<double> freq(K, 0);
   for (int v : c) freq[(size_t)v] += 1.0 / n;
   for (size_t k = 0; k < K; ++k) CHECK(freq[k] == Approx(0.5 * alpha[k] + 0.1).margin(0.015));  // ~4 sigma
+}
+
+TEST_CASE("sample at eps = 1 with a mask: never a masked expert, the unmasked ones equally often", "[moe]") {
+  Device& d = test_device();
+  const size_t n = 20000, K = 5;
+  // alpha puts 0.9 on masked expert 0: at eps = 1 alpha must not matter at all.
+  std::vector<float> alpha(n * K, 0.025f);
+  for (size_t r = 0; r < n; ++r) alpha[r * K] = 0.9f;
+  const std::vector<int32_t> masked = {1, 0, 1, 0, 0};
+  auto c = choose_expert(Tensor::from_host(d, {n, K}, alpha), Tensor::from_host_i32(d, {K}, masked), 1.0f,
+                         false, RngKey{5, 1, 0})
+               .to_host_i32();
+  std::vector<double> freq(K, 0);
+  for (int v : c) freq[(size_t)v] += 1.0 / n;
+  CHECK(freq[0] == 0.0);
+  CHECK(freq[2] == 0.0);
+  // One third each; sigma = sqrt(2/9 / n) = 0.0033, so 0.015 is about 4.5 sigma.
+  for (size_t k : {1, 3, 4}) CHECK(freq[k] == Approx(1.0 / 3.0).margin(0.015));
+}
+
+TEST_CASE("mix_uniform: (1 - eps) alpha + eps / K_active on unmasked experts, exactly 0 on masked", "[moe]") {
+  Device& d = test_device();
+  const size_t B = 2, T = 3, K = 4, F = 5;
+  HostRng rng(15);
+  auto ye = rng.uniform_vector(B * T * K * F), alpha = softmax_rows(rng.uniform_vector(B * T * K, -2, 2), K);
+  auto wl = rng.uniform_vector(B * T * F);
+  const std::vector<int32_t> mask1 = {0, 1, 0, 0};
+  for (bool with_mask : {false, true})
+    for (float eps : {0.3f, 1.0f}) {
+      INFO("mask " << with_mask << " eps " << eps);
+      Tensor mask = with_mask ? Tensor::from_host_i32(d, {K}, mask1) : Tensor();
+      const double active = with_mask ? 3.0 : (double)K;
+      Tape tape(d);
+      Var yv = Var::constant(Tensor::from_host(d, {B, T, K * F}, ye));
+      Var w = mix_uniform(tape, Var::constant(Tensor::from_host(d, {B, T, K}, alpha)), eps, mask);
+      auto wh = w.value().to_host();
+      auto y = moe_blend(tape, yv, w, F).value().to_host();
+      for (size_t r = 0; r < B * T; ++r) {
+        std::vector<double> ref(K);
+        for (size_t k = 0; k < K; ++k) {
+          const bool off = with_mask && mask1[k];
+          ref[k] = off ? 0.0 : (1.0 - eps) * alpha[r * K + k] + eps / active;
+          if (off)
+            CHECK(wh[r * K + k] == 0.0f);  // exactly, though alpha is not 0 there
+          else
+            CHECK(wh[r * K + k] == Approx(ref[k]).margin(1e-7));
+        }
+        for (size_t f = 0; f < F; ++f) {
+          double s = 0;
+          for (size_t k = 0; k < K; ++k) s += ref[k] * ye[(r * K + k) * F + f];
+          CHECK(y[r * F + f] == Approx(s).margin(1e-6));
+        }
+      }
+      fd_check(
+          {{B, T, K * F}, {B, T, K}}, {ye, alpha},
+          [&](Tape& t, const std::vector<Var>& v) {
+            return weighted(t, moe_blend(t, v[0], mix_uniform(t, v[1], eps, mask), F), wl);
+          },
+          1e-2f, 1e-2, 1e-3);  // bilinear in (ye, alpha): central differences exact up to rounding
+    }
 }
 
 TEST_CASE("balance and variance losses: values, literal eq. 9 + 10 = 0, gradients", "[moe]") {
@@ -559,8 +635,11 @@ TEST_CASE("masked experts get alpha 0 and are never chosen; options are validate
   Tensor lengths = Tensor::from_host_i32(d, {B}, {5, 5});
   Tape tape(d);
   tape.set_recording(false);
-  for (MixtureMode mode : {MixtureMode::blend, MixtureMode::argmax, MixtureMode::sample}) {
-    MixtureOutput o = m.run(tape, r, lengths, MixtureRun{mode, 0.0f, {1, 2}});
+  // eps = 1: sample mode's draw and the blend weights ignore alpha, and still skip experts 1, 2.
+  for (auto [mode, eps] : {std::pair{MixtureMode::blend, 0.0f}, std::pair{MixtureMode::argmax, 0.0f},
+                           std::pair{MixtureMode::sample, 0.0f}, std::pair{MixtureMode::sample, 1.0f}}) {
+    INFO(mixture_mode_name(mode) << " eps " << eps);
+    MixtureOutput o = m.run(tape, r, lengths, MixtureRun{mode, eps, {1, 2}});
     auto a = o.alpha.value().to_host();
     for (size_t row = 0; row < B * T; ++row) {
       CHECK(a[row * K + 1] == 0.0f);

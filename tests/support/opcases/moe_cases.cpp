@@ -1,5 +1,6 @@
 // Op cases of the mixture ops (core/ag_moe.hpp) against double host references: the grouped
-// Linear (shared and per-group input), the grouped layer norm, the blend and the hard selection.
+// Linear (shared and per-group input), the grouped layer norm, the blend, the hard selection and
+// the blend weights' uniform share (mix_uniform, with and without masked experts).
 // The ops allocate their outputs (Var ops), so these cases check values, not guard zones; the
 // kernels' bounds are covered by sizes off the 64-wide group. Test scope: small odd sizes;
 // bench scope: the experts of docs/model.md, MOMP parameter count (K = 8, B * T = 32 * 120 frames,
@@ -152,6 +153,47 @@ class MixCase : public OpCase {
   Tensor tchoice_;
 };
 
+class MixUniformCase : public OpCase {
+ public:
+  MixUniformCase(size_t rows, size_t K, bool masked) : rows_(rows), K_(K), masked_(masked) {}
+  std::string params() const override {
+    return "mix_uniform," + kv("rows", rows_) + "," + kv("K", K_) + (masked_ ? ",masked" : "");
+  }
+  void setup(Device& d) override {
+    device_ = &d;
+    HostRng rng(rows_ * 11 + K_ + masked_);
+    alpha_ = rng.uniform_vector(rows_ * K_, 0, 1);
+    mask_.assign(K_, 0);
+    if (masked_)
+      for (size_t k = 1; k < K_; k += 3) mask_[k] = 1;  // experts 1, 4, 7, ...
+    talpha_ = Var::constant(Tensor::from_host(d, {rows_, K_}, alpha_));
+    if (masked_) tmask_ = Tensor::from_host_i32(d, {K_}, mask_);
+  }
+  void run() override {
+    Tape tape(*device_);
+    y_ = mix_uniform(tape, talpha_, kEps, tmask_);
+  }
+  CloseReport check() override {
+    double active = 0;
+    for (int32_t m : mask_) active += m == 0;
+    std::vector<double> ref(rows_ * K_);
+    for (size_t i = 0; i < ref.size(); ++i)
+      ref[i] = mask_[i % K_] ? 0.0 : (1.0 - kEps) * alpha_[i] + kEps / active;
+    return require_close(y_.value().to_host(), ref, 1e-6, 1e-7);  // one float multiply-add
+  }
+  double bytes() const override { return 8.0 * alpha_.size(); }
+
+ private:
+  static constexpr float kEps = 0.3f;
+  size_t rows_, K_;
+  bool masked_;
+  Device* device_ = nullptr;
+  std::vector<float> alpha_;
+  std::vector<int32_t> mask_;
+  Var talpha_, y_;
+  Tensor tmask_;
+};
+
 std::vector<std::unique_ptr<OpCase>> make_moe(CaseScope scope) {
   std::vector<std::unique_ptr<OpCase>> cases;
   if (scope == CaseScope::test) {
@@ -163,6 +205,8 @@ std::vector<std::unique_ptr<OpCase>> make_moe(CaseScope scope) {
     for (size_t rows : {1, 7, 65}) cases.push_back(std::make_unique<GroupedLayerNormCase>(3, rows, 31));
     for (bool sel : {false, true})
       for (size_t rows : {1, 7, 63, 65}) cases.push_back(std::make_unique<MixCase>(sel, rows, 5, 151));
+    for (bool masked : {false, true})
+      for (size_t rows : {1, 7, 65, 129}) cases.push_back(std::make_unique<MixUniformCase>(rows, 5, masked));
   } else {
     const size_t rows = 32 * 120;
     cases.push_back(std::make_unique<GroupedLinearCase>(8, rows, 256, 128, true));
@@ -171,12 +215,14 @@ std::vector<std::unique_ptr<OpCase>> make_moe(CaseScope scope) {
     cases.push_back(std::make_unique<GroupedLayerNormCase>(8, rows, 128));
     cases.push_back(std::make_unique<MixCase>(false, rows, 8, 151));
     cases.push_back(std::make_unique<MixCase>(true, rows, 8, 151));
+    cases.push_back(std::make_unique<MixUniformCase>(rows, 8, true));
   }
   return cases;
 }
 
 MOMP_REGISTER(OpCaseFamily, "moe",
-              OpCaseFamily{"mixture ops: grouped Linear, grouped layer norm, expert blend and selection",
+              OpCaseFamily{"mixture ops: grouped Linear, grouped layer norm, expert blend and selection, "
+                           "uniform share of the blend weights",
                            make_moe});
 
 }  // namespace
