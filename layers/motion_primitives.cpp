@@ -125,9 +125,12 @@ void MotionPrimitives::combine(Tape& tape, const Var& ye, const Var& alpha, cons
   const Tensor masked = mask(tape.device(), run);
   Tensor choice;
   switch (run.mode) {
-    case MixtureMode::blend:
-      out.set("frames", moe_blend(tape, ye, alpha, frame_size_));
+    case MixtureMode::blend: {
+      // eps = 0 blends alpha itself (no mixing op: the same bits as without epsilon).
+      const Var w = run.epsilon > 0.0f ? mix_uniform(tape, alpha, run.epsilon, masked) : alpha;
+      out.set("frames", moe_blend(tape, ye, w, frame_size_));
       return;
+    }
     case MixtureMode::sample:
       choice = choose_expert(alpha.value(), masked, run.epsilon, false, next_rng_key(tape));
       break;

@@ -3,11 +3,12 @@
 // docs/moe.md): K experts and a gating network, each a mixture network built by type from its
 // own `expert:` / `gating:` section (`causal_transformer` by default, `mlp` for per-frame MLPs).
 // The K experts are one network with K groups, so they run in the same launches whatever their
-// type. Modes: blend (soft, eq. 6), sample (one expert per frame from (1 - eps) alpha +
-// eps / K_active over the K_active unmasked experts, Philox-keyed, gradient only to the chosen
-// expert), argmax; experts can be masked (logit -> -1e30; a masked expert is never chosen,
-// whatever eps). The gating network's parameters go to their own group (`gating_group`,
-// default "gating": its own learning rate, frozen in F steps).
+// type. Modes: blend (soft, eq. 6, with the weights (1 - eps) alpha + eps / K_active),
+// sample (one expert per frame drawn from those weights, Philox-keyed, gradient only to the
+// chosen expert), argmax. K_active counts the unmasked experts: a masked expert (logit ->
+// -1e30) gets blend weight exactly 0 and is never chosen, whatever eps. The gating network's
+// parameters go to their own group (`gating_group`, default "gating": its own learning rate,
+// frozen in F steps).
 #pragma once
 #include <vector>
 
@@ -23,7 +24,7 @@ class MotionPrimitives : public PoseHead {
     ConfigNode expert, gating;  ///< the networks' sections (built by type)
     std::string gating_group = "gating";
     MixtureMode mode = MixtureMode::blend;  ///< default run
-    float epsilon = 0.0f;
+    float epsilon = 0.0f;                   ///< uniform share of the blend weights and of sample mode's draw
     std::vector<int> masked_experts;
     bool literal_eq9_eq10 = false;  ///< eq. 9/10 as printed (they cancel; docs/model.md)
     static Options from_yaml(const ConfigNode& node);
@@ -32,11 +33,11 @@ class MotionPrimitives : public PoseHead {
   std::string type() const override { return "motion_primitives"; }
   std::string describe() const override;
 
-  /// Outputs "frames" (blended or selected, [B, T, F]), "alpha" [B, T, K] (detached in sample
-  /// and argmax modes and when the gating group is frozen), "experts" [B, T, K F] and, in
-  /// sample / argmax mode, "choice" (int32 [B, T]). The gating network runs without recording
-  /// when its group is frozen or the mode is not blend, so it then records nothing. Sample
-  /// mode takes one RNG op index from the tape.
+  /// Outputs "frames" (blended or selected, [B, T, F]), "alpha" [B, T, K] (the gating
+  /// softmax, eps not mixed in; detached in sample and argmax modes and when the gating group is
+  /// frozen), "experts" [B, T, K F] and, in sample / argmax mode, "choice" (int32 [B, T]). The
+  /// gating network runs without recording when its group is frozen or the mode is not blend,
+  /// so it then records nothing. Sample mode takes one RNG op index from the tape.
   void forward(Tape& tape, const Var& r, const Tensor& lengths, const MixtureRun& run, Outputs& out) override;
   /// "regression" (frames), "balance" and "variance" (L_B, L_V on alpha over valid frames).
   void losses(Tape& tape, const Outputs& out, const LossTargets& targets, LossTerms& terms) override;

@@ -113,10 +113,11 @@ struct Mixture {
     experts.finalize(test_device(), seed);
     gating.finalize(test_device(), seed + 1);
   }
+  Outputs out;  ///< the last run()'s outputs, by name
   MixtureOutput run(Tape& tape, const Var& r, const Tensor& lengths, const MixtureRun& run) {
-    Outputs o;
-    layer->forward(tape, r, lengths, run, o);
-    return mixture_output(o);
+    out = Outputs();
+    layer->forward(tape, r, lengths, run, out);
+    return mixture_output(out);
   }
   MixtureOutput step(Tape& tape, const Var& r, StepState* state, const MixtureRun& run) {
     Outputs o;
@@ -453,49 +454,53 @@ TEST_CASE("the K batched experts equal K separate one-expert networks", "[moe]")
   }
 }
 
-TEST_CASE("a tiny mixture's gradients match finite differences (blend)", "[moe][grad]") {
+TEST_CASE("a tiny mixture's gradients match finite differences (blend, with and without epsilon)",
+          "[moe][grad]") {
   Device& d = test_device();
-  const size_t K = 2, B = 2, T = 4, dr = 5, F = 3;
+  const size_t K = 3, B = 2, T = 4, dr = 5, F = 3;
   Mixture m(mixture_yaml(K, dr, 4, 1, 2, 6), F, 31);
   HostRng rng(9);
   Tensor r = Tensor::from_host(d, {B, T, dr}, rng.uniform_vector(B * T * dr));
   Tensor lengths = Tensor::from_host_i32(d, {B}, {4, 3});
   Tensor w = Tensor::from_host(d, {B, T, F}, rng.uniform_vector(B * T * F));
-  auto loss_of = [&](Tape& tape) {
-    MixtureOutput o = m.run(tape, Var::constant(r), lengths, MixtureRun{});
-    return add(tape, sum_all(tape, mul(tape, o.y, Var::constant(w))),
-               scale(tape, m.gate_weighted(tape, o.alpha, lengths), 0.1f));
-  };
-  for (ParamGroup* g : {&m.experts, &m.gating}) {
-    Tape tape(d);
-    tape.set_training(false);
-    m.experts.zero_grad();
-    m.gating.zero_grad();
-    tape.backward(loss_of(tape));
-    auto grads = g->grads().to_host();
-    auto values = g->values().to_host();
-    Tape eval(d);
-    eval.set_training(false);
-    eval.set_recording(false);
-    size_t checked = 0;
-    for (size_t i = 0; i < g->size(); i += 7) {
-      if (grads[i] == 0.0f) continue;
-      float orig = values[i];
-      auto at = [&](float v) {
-        values[i] = v;
-        g->values().copy_from_host(values);
-        return (double)loss_of(eval).value().to_host()[0];
-      };
-      // eps 5e-4: with ff 6 and d 4, 2e-3 moved a ReLU across its kink on one coordinate (3%
-      // off); the O(1) float loss still resolves the difference to about 2e-4.
-      const float eps = 5e-4f;
-      double numeric = (at(orig + eps) - at(orig - eps)) / (2.0 * eps);
-      at(orig);
-      INFO(g->name() << " element " << i << ": analytic " << grads[i] << ", numeric " << numeric);
-      CHECK(std::fabs(numeric - grads[i]) <= 2e-2 * std::fabs(numeric) + 2e-3);
-      ++checked;
+  for (const MixtureRun& run : {MixtureRun{}, MixtureRun{MixtureMode::blend, 0.4f, {1}}}) {
+    INFO("eps " << run.epsilon << ", " << run.masked_experts.size() << " masked");
+    auto loss_of = [&](Tape& tape) {
+      MixtureOutput o = m.run(tape, Var::constant(r), lengths, run);
+      return add(tape, sum_all(tape, mul(tape, o.y, Var::constant(w))),
+                 scale(tape, m.gate_weighted(tape, o.alpha, lengths), 0.1f));
+    };
+    for (ParamGroup* g : {&m.experts, &m.gating}) {
+      Tape tape(d);
+      tape.set_training(false);
+      m.experts.zero_grad();
+      m.gating.zero_grad();
+      tape.backward(loss_of(tape));
+      auto grads = g->grads().to_host();
+      auto values = g->values().to_host();
+      Tape eval(d);
+      eval.set_training(false);
+      eval.set_recording(false);
+      size_t checked = 0;
+      for (size_t i = 0; i < g->size(); i += 7) {
+        if (grads[i] == 0.0f) continue;
+        float orig = values[i];
+        auto at = [&](float v) {
+          values[i] = v;
+          g->values().copy_from_host(values);
+          return (double)loss_of(eval).value().to_host()[0];
+        };
+        // eps 5e-4: with ff 6 and d 4, 2e-3 moved a ReLU across its kink on one coordinate (3%
+        // off); the O(1) float loss still resolves the difference to about 2e-4.
+        const float eps = 5e-4f;
+        double numeric = (at(orig + eps) - at(orig - eps)) / (2.0 * eps);
+        at(orig);
+        INFO(g->name() << " element " << i << ": analytic " << grads[i] << ", numeric " << numeric);
+        CHECK(std::fabs(numeric - grads[i]) <= 2e-2 * std::fabs(numeric) + 2e-3);
+        ++checked;
+      }
+      CHECK(checked > 10);
     }
-    CHECK(checked > 10);
   }
 }
 
@@ -671,4 +676,84 @@ TEST_CASE("masked experts get alpha 0 and are never chosen; options are validate
   // The experts in the build's group, the gating network in its own ("gating" by default).
   CHECK(groups.get("main").count() + groups.get("gating").count() == layer->param_count());
   CHECK(groups.get("gating").count() > 0);
+}
+
+TEST_CASE(
+    "the mixture's blend honours epsilon over the unmasked experts; eps = 0 is the plain blend, bit for bit",
+    "[moe]") {
+  Device& d = test_device();
+  const size_t K = 4, B = 2, T = 5, dr = 6, F = 3;
+  Mixture m(mixture_yaml(K, dr, 8, 1, 2, 8), F, 73);
+  HostRng rng(16);
+  Var r = Var::constant(Tensor::from_host(d, {B, T, dr}, rng.uniform_vector(B * T * dr)));
+  Tensor lengths = Tensor::from_host_i32(d, {B}, {5, 3});
+  // eps = 0: no mixing op on the tape, and the frames are moe_blend of alpha itself.
+  Tape plain(d);
+  MixtureOutput o0 = m.run(plain, r, lengths, MixtureRun{MixtureMode::blend, 0.0f, {}});
+  const size_t plain_closures = plain.size();
+  CHECK(o0.y.value().to_host() == moe_blend(plain, o0.experts, o0.alpha, F).value().to_host());
+  Tape mixed(d);
+  m.run(mixed, r, lengths, MixtureRun{MixtureMode::blend, 0.3f, {}});
+  CHECK(mixed.size() == plain_closures + 1);  // the one mix_uniform closure
+
+  for (float eps : {0.3f, 1.0f}) {
+    INFO("eps " << eps);
+    Tape tape(d);
+    tape.set_recording(false);
+    MixtureOutput o = m.run(tape, r, lengths, MixtureRun{MixtureMode::blend, eps, {1, 2}});
+    // "alpha" stays the gating softmax: the same as without epsilon.
+    CHECK(o.alpha.value().to_host() ==
+          m.run(tape, r, lengths, MixtureRun{MixtureMode::blend, 0.0f, {1, 2}}).alpha.value().to_host());
+    auto a = o.alpha.value().to_host(), ye = o.experts.value().to_host(), y = o.y.value().to_host();
+    for (size_t row = 0; row < B * T; ++row)
+      for (size_t f = 0; f < F; ++f) {
+        double s = 0;
+        for (size_t k : {0, 3}) s += ((1.0 - eps) * a[row * K + k] + eps / 2.0) * ye[(row * K + k) * F + f];
+        CHECK(y[row * F + f] == Approx(s).margin(1e-6));  // experts 1 and 2 weigh nothing
+      }
+  }
+}
+
+TEST_CASE("sample mode with a masked expert: its parameters get exactly no gradient, the chosen ones do",
+          "[moe]") {
+  Device& d = test_device();
+  const size_t K = 3, B = 2, T = 6, dr = 6, F = 4;
+  Mixture m(mixture_yaml(K, dr, 8, 1, 2, 8), F, 91);
+  HostRng rng(18);
+  Var r = Var::with_grad(Tensor::from_host(d, {B, T, dr}, rng.uniform_vector(B * T * dr)));
+  Tensor lengths = Tensor::from_host_i32(d, {B}, {6, 5});
+  m.gating.set_requires_grad(false);  // an F step
+  m.experts.zero_grad();
+  Tape tape(d);
+  tape.set_rng(7, 1);
+  // eps = 1: the draw ignores alpha, and still must not pick masked expert 1.
+  MixtureOutput o = m.run(tape, r, lengths, MixtureRun{MixtureMode::sample, 1.0f, {1}});
+  auto choice = o.choice.to_host_i32();
+  std::vector<size_t> uses(K, 0);
+  for (int c : choice) ++uses[(size_t)c];
+  REQUIRE(uses[1] == 0);
+  REQUIRE(uses[0] > 0);
+  REQUIRE(uses[2] > 0);
+  tape.backward(sum_all(tape, mul(tape, o.y, o.y)));
+  // Every expert parameter is stacked [K, ...]: expert k's slice is the k-th of K equal parts.
+  auto grads = m.experts.grads().to_host();
+  std::vector<double> norm(K, 0);
+  size_t zeros_checked = 0;
+  for (const auto& p : m.experts.params()) {
+    REQUIRE(p->shape[0] == K);
+    const size_t n = shape_numel(p->shape) / K;
+    for (size_t k = 0; k < K; ++k)
+      for (size_t i = 0; i < n; ++i) {
+        const float g = grads[p->offset + k * n + i];
+        norm[k] += std::fabs(g);
+        if (k == 1) {
+          INFO(p->name << " element " << i);
+          REQUIRE(g == 0.0f);
+          ++zeros_checked;
+        }
+      }
+  }
+  CHECK(zeros_checked == m.experts.count() / K);
+  CHECK(norm[0] > 0);
+  CHECK(norm[2] > 0);
 }
