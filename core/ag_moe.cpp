@@ -276,6 +276,21 @@ Var mix_uniform(Tape& tape, const Var& alpha, float eps, const Tensor& masked) {
   return out;
 }
 
+Var optional_output(Tape& tape, const Var& x) {
+  if (!tape.needs_grad({&x})) return x;
+  Var out = Var::with_grad(x.value());  // the same buffer, its own gradient
+  tape.record([x, out] {
+    if (!out.grad().defined()) {
+      x.grad_zeroed();  // no loss read y: x's own backward then adds exact zeros
+      return;
+    }
+    float beta;
+    Tensor g = x.grad_target(beta);
+    axpby(1.0f, out.grad(), beta, g);
+  });
+  return out;
+}
+
 Var mask_logits(Tape& tape, const Var& logits, const Tensor& masked) {
   const size_t K = last_dim(logits);
   check_shape("mask_logits", "masked", masked, {K});

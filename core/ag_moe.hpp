@@ -42,6 +42,11 @@ Tensor choose_expert(const Tensor& alpha, const Tensor& masked, float eps, bool 
 /// Backward: dalpha = (1 - eps) dalpha' on the unmasked experts, 0 on the masked ones.
 Var mix_uniform(Tape& tape, const Var& alpha, float eps, const Tensor& masked);
 
+/// y = x for an output that a loss may leave unread (the mixture's "alpha_regularised"): backward
+/// passes dy to x, or zeros when no loss wrote dy, so the closures recorded before it still find
+/// a gradient to read. y shares x's values.
+Var optional_output(Tape& tape, const Var& x);
+
 /// logits with the experts whose masked[k] != 0 set to -1e30 (softmax gives them exactly 0).
 /// masked: int32 [K]. Gradient: dy where not masked, 0 where masked.
 Var mask_logits(Tape& tape, const Var& logits, const Tensor& masked);

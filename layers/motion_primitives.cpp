@@ -18,6 +18,20 @@ struct RecordingGuard {
   ~RecordingGuard() { tape.set_recording(saved); }
 };
 
+// Makes `op` the index of the tape's next RNG op (same seed and step). Tape has no setter for
+// it: set_rng restarts the count at 0, then it counts up.
+void seek_rng_op(Tape& tape, uint32_t op) {
+  tape.set_rng(tape.rng_seed(), tape.rng_step());
+  for (uint32_t i = 0; i < op; ++i) tape.next_rng_op();
+}
+
+// The index the tape's next RNG op will get, without taking it.
+uint32_t peek_rng_op(Tape& tape) {
+  const uint32_t op = tape.next_rng_op();
+  seek_rng_op(tape, op);
+  return op;
+}
+
 struct MixtureState : StepState {
   std::unique_ptr<StepState> experts, gating;
 };
@@ -148,17 +162,37 @@ void MotionPrimitives::forward(Tape& tape, const Var& r, const Tensor& lengths, 
   // A frozen gating network, or a mode whose alpha gets no gradient: record nothing for it
   // (its ops then return constants, so alpha is detached and r gets nothing through it).
   const bool record = gating_group_->requires_grad() && run.mode == MixtureMode::blend;
+  // L_B and L_V regularise the gating network alone (docs/model.md, Balance and variance
+  // losses), but the GN reads r: when r records gradients (the translation network trains in
+  // this step), they would reach the translation network through the GN. Then a second GN pass
+  // on a constant view of r gives "alpha_regularised" for those losses, and the first pass (on
+  // r) gives the blend's alpha. Two passes are exact: the GN gets both losses' gradients, r only
+  // the regression's. Detaching the GN's input for everything would also drop the regression's
+  // gradient into r through the GN, which the joint stage keeps (docs/design.md). With r a
+  // constant (G steps) one pass already gives exactly that: no second pass.
+  const bool split = record && tape.recording() && r.requires_grad();
+  const uint32_t rng_op = split ? peek_rng_op(tape) : 0;
   Var alpha;
   {
     RecordingGuard guard(tape, record);
     alpha = gate(tape, gating_->forward(tape, r, lengths), run);
+  }
+  if (split) {
+    // The same RNG op indices as the first pass: the same dropout masks, so the same alpha; the
+    // counter ends where the first pass left it.
+    seek_rng_op(tape, rng_op);
+    Var second = gate(tape, gating_->forward(tape, Var::constant(r.value()), lengths), run);
+    // A caller may backpropagate without the losses (frames only): then this pass gets zeros.
+    out.set("alpha_regularised", optional_output(tape, second));
   }
   combine(tape, ye, alpha, run, out);
 }
 
 void MotionPrimitives::losses(Tape& tape, const Outputs& out, const LossTargets& targets, LossTerms& terms) {
   terms.emplace_back("regression", reg_loss(tape, out.get("frames"), targets.frames, targets.regression));
-  Var both = alpha_losses(tape, out.get("alpha"), targets.lengths, options_.literal_eq9_eq10);
+  // The second gating pass's alpha when forward() made one (r records gradients: see there).
+  const Var& alpha = out.has("alpha_regularised") ? out.get("alpha_regularised") : out.get("alpha");
+  Var both = alpha_losses(tape, alpha, targets.lengths, options_.literal_eq9_eq10);
   terms.emplace_back("balance", slice(tape, both, 0, 0, 1));
   terms.emplace_back("variance", slice(tape, both, 0, 1, 2));
 }

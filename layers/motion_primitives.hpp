@@ -8,7 +8,8 @@
 // chosen expert), argmax. K_active counts the unmasked experts: a masked expert (logit ->
 // -1e30) gets blend weight exactly 0 and is never chosen, whatever eps. The gating network's
 // parameters go to their own group (`gating_group`, default "gating": its own learning rate,
-// frozen in F steps).
+// frozen in F steps). The balance and variance losses reach the gating network only, never r
+// (a second gating pass on a constant r when r records gradients; see forward()).
 #pragma once
 #include <vector>
 
@@ -35,11 +36,16 @@ class MotionPrimitives : public PoseHead {
 
   /// Outputs "frames" (blended or selected, [B, T, F]), "alpha" [B, T, K] (the gating
   /// softmax, eps not mixed in; detached in sample and argmax modes and when the gating group is
-  /// frozen), "experts" [B, T, K F] and, in sample / argmax mode, "choice" (int32 [B, T]). The
-  /// gating network runs without recording when its group is frozen or the mode is not blend,
-  /// so it then records nothing. Sample mode takes one RNG op index from the tape.
+  /// frozen), "experts" [B, T, K F] and, in sample / argmax mode, "choice" (int32 [B, T]). In
+  /// blend mode with the gating group training and r recording gradients (the tape records and
+  /// r needs a gradient), also "alpha_regularised": alpha's values from a second gating pass on
+  /// a constant view of r (the same dropout masks), for the balance and variance losses; in
+  /// every other case the gating network runs once. It runs without recording when its group is
+  /// frozen or the mode is not blend, so it then records nothing. Sample mode takes one RNG op
+  /// index from the tape.
   void forward(Tape& tape, const Var& r, const Tensor& lengths, const MixtureRun& run, Outputs& out) override;
-  /// "regression" (frames), "balance" and "variance" (L_B, L_V on alpha over valid frames).
+  /// "regression" (frames), "balance" and "variance" (L_B, L_V over the valid frames, on
+  /// "alpha_regularised" when forward() made it, else on "alpha").
   void losses(Tape& tape, const Outputs& out, const LossTargets& targets, LossTerms& terms) override;
   std::unique_ptr<StepState> start(Device& device, size_t batch, size_t max_len) override;
   void step(Tape& tape, const Var& r_new, StepState* state, const MixtureRun& run, Outputs& out) override;

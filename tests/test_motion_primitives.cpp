@@ -11,6 +11,7 @@
 #include "core/ag_ops.hpp"
 #include "tests/support/opcase.hpp"
 #include "core/rng.hpp"
+#include "layers/model.hpp"
 #include "layers/motion_primitives.hpp"
 #include "tests/opcase_test.hpp"
 #include "tests/test_device.hpp"
@@ -714,6 +715,90 @@ TEST_CASE(
   }
 }
 
+TEST_CASE("balance and variance read a second gating pass on a constant r when r records gradients",
+          "[moe]") {
+  Device& d = test_device();
+  const size_t K = 3, B = 2, T = 5, dr = 6, F = 4;
+  // Gating dropout 0.3 in training mode: the second pass must replay the first one's masks.
+  Mixture m(mixture_yaml(K, dr, 8, 1, 2, 8) + "    dropout: 0.3\n", F, 81);
+  HostRng rng(17);
+  Tensor rv = Tensor::from_host(d, {B, T, dr}, rng.uniform_vector(B * T * dr));
+  Tensor lengths = Tensor::from_host_i32(d, {B}, {5, 4});
+  Tensor w = Tensor::from_host(d, {B, T, F}, rng.uniform_vector(B * T * F));
+
+  Tape one(d);  // r constant (a frozen translation network): one gating pass
+  one.set_rng(3, 4);
+  MixtureOutput single = m.run(one, Var::constant(rv), lengths, MixtureRun{});
+  CHECK_FALSE(m.out.has("alpha_regularised"));
+  const size_t one_closures = one.size();
+  const uint32_t one_next_op = one.next_rng_op();
+
+  Tape two(d);  // r records gradients (the translation network trains): two passes
+  two.set_rng(3, 4);
+  MixtureOutput both = m.run(two, Var::with_grad(rv), lengths, MixtureRun{});
+  REQUIRE(m.out.has("alpha_regularised"));
+  const Var reg = m.out.get("alpha_regularised");
+  CHECK(reg.requires_grad());
+  CHECK(reg.value().to_host() == both.alpha.value().to_host());  // same dropout masks
+  CHECK(both.alpha.value().to_host() == single.alpha.value().to_host());
+  CHECK(two.next_rng_op() == one_next_op);  // later random ops keep their keys
+  Tape gating_only(d);
+  gating_only.set_rng(3, 4);
+  m.layer->gating().forward(gating_only, Var::constant(rv), lengths);
+  // One more GN pass, its softmax and the optional_output guard.
+  CHECK(two.size() == one_closures + gating_only.size() + 2);
+  Tape eval(d);
+  eval.set_training(false);
+  CHECK(m.run(eval, Var::constant(rv), lengths, MixtureRun{}).alpha.value().to_host() !=
+        single.alpha.value().to_host());  // dropout is really on in the passes above
+
+  // No second pass where alpha gets no gradient: frozen gating, sample and argmax modes.
+  Var r = Var::with_grad(rv);
+  for (MixtureMode mode : {MixtureMode::sample, MixtureMode::argmax}) {
+    Tape t(d);
+    m.run(t, r, lengths, MixtureRun{mode, 0.0f, {}});
+    CHECK_FALSE(m.out.has("alpha_regularised"));
+  }
+  m.gating.set_requires_grad(false);
+  Tape frozen(d);
+  m.run(frozen, r, lengths, MixtureRun{});
+  CHECK_FALSE(m.out.has("alpha_regularised"));
+  m.gating.set_requires_grad(true);
+
+  // The regression's gradient into r still goes through the gating network (not detached):
+  // central differences of sum(w * frames) in r, which moves alpha as well as the experts. No
+  // loss reads "alpha_regularised" here: its pass gets zeros (optional_output).
+  Mixture det(mixture_yaml(K, dr, 8, 1, 2, 8), F, 83);
+  fd_check(
+      {{B, T, dr}}, {rv.to_host()},
+      [&](Tape& t, const std::vector<Var>& v) {
+        Outputs o;
+        det.layer->forward(t, v[0], lengths, MixtureRun{}, o);
+        return sum_all(t, mul(t, o.get("frames"), Var::constant(w)));
+      },
+      5e-3f, 2e-2, 2e-3, 3);
+  // And the losses on alpha give r exactly nothing, while the gating network gets gradients.
+  det.experts.zero_grad();
+  det.gating.zero_grad();
+  Tape t(d);
+  t.set_training(false);
+  Var rg = Var::with_grad(rv);
+  Outputs o;
+  det.layer->forward(t, rg, lengths, MixtureRun{}, o);
+  LossTerms terms;
+  LossTargets targets;
+  targets.frames = Tensor::zeros(d, {B, T, F});
+  targets.lengths = lengths;
+  det.layer->losses(t, o, targets, terms);
+  REQUIRE(terms.size() == 3);
+  // The regression weighted 0 (the blend's closure needs the frames' gradient): exact zeros.
+  t.backward(add(t, scale(t, terms[0].second, 0.0f), add(t, terms[1].second, terms[2].second)));
+  for (float g : rg.grad().to_host()) REQUIRE(g == 0.0f);
+  double norm = 0;
+  for (float g : det.gating.grads().to_host()) norm += std::fabs(g);
+  CHECK(norm > 0);
+}
+
 TEST_CASE("sample mode with a masked expert: its parameters get exactly no gradient, the chosen ones do",
           "[moe]") {
   Device& d = test_device();
@@ -756,4 +841,92 @@ TEST_CASE("sample mode with a masked expert: its parameters get exactly no gradi
   CHECK(zeros_checked == m.experts.count() / K);
   CHECK(norm[0] > 0);
   CHECK(norm[2] > 0);
+}
+
+namespace {
+
+// A translation network (1 layer, d 8) with a 3-expert mixture pose head and no aux head.
+std::string tiny_momp_yaml() {
+  const std::string stack =
+      "    num_layers: 1\n    num_heads: 2\n    hidden_size: 8\n    ff_size: 12\n    dropout: 0.0\n";
+  const std::string net =
+      "      hidden_size: 8\n      num_layers: 1\n      num_heads: 2\n      ff_size: 12\n";
+  return "model:\n  type: pose_model\n  gaussian_noise: false\n  encoder:\n    type: transformer_encoder\n" +
+         stack + "  decoder:\n    type: transformer_decoder\n" + stack +
+         "  pose_head:\n    type: motion_primitives\n    num_experts: 3\n    expert:\n" + net +
+         "    gating:\n" + net;
+}
+
+double abs_sum(const std::vector<float>& v, size_t begin, size_t end) {
+  double s = 0;
+  for (size_t i = begin; i < end; ++i) s += std::fabs(v[i]);
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("joint step: balance and variance reach the gating network only, the regression everything",
+          "[moe][models]") {
+  Device& d = test_device();
+  auto root = ConfigNode::load_string(tiny_momp_yaml(), "tiny_momp.yaml");
+  BuiltModel built = build_model(root.section("model"), {9, 0, 151}, &d, 5);
+  Model& model = *built.model;
+  ParamGroup& main = built.groups->get("main");  // translation network and experts
+  ParamGroup& gating = built.groups->get("gating");
+  const size_t B = 2, S = 4, T = 5;
+  HostRng rng(19);
+  ModelBatch batch;
+  batch.src = Tensor::from_host_i32(d, {B, S}, {4, 5, 6, 3, 7, 8, 3, 1});
+  batch.src_lengths = Tensor::from_host_i32(d, {B}, {4, 3});
+  batch.trg_input = Tensor::from_host(d, {B, T, 151}, rng.uniform_vector(B * T * 151, -0.5, 0.5));
+  batch.trg_lengths = Tensor::from_host_i32(d, {B}, {5, 3});
+  LossTargets targets;
+  targets.frames = Tensor::from_host(d, {B, T, 151}, rng.uniform_vector(B * T * 151, -0.5, 0.5));
+  targets.lengths = batch.trg_lengths;
+
+  // Backward of w_A regression + w_B balance + w_V variance; returns (main, gating) gradients.
+  // A weight of 0 adds exact zeros (the blend's closure needs the frames' gradient, so no term
+  // is left out).
+  auto grads = [&](float w_reg, float w_gate) {
+    main.zero_grad();
+    gating.zero_grad();
+    Tape tape(d);
+    tape.set_training(false);
+    Outputs out = model.forward(tape, batch, model.default_run());
+    CHECK(out.has("alpha_regularised") == main.requires_grad());
+    LossTerms terms = model.losses(tape, out, targets);
+    Var total;
+    for (const auto& [name, term] : terms) {
+      Var weighted = scale(tape, term, name == "regression" ? w_reg : w_gate);
+      total = total.defined() ? add(tape, total, weighted) : weighted;
+    }
+    tape.backward(total);
+    return std::pair{main.grads().to_host(), gating.grads().to_host()};
+  };
+  size_t translation_end = 0;  // the translation network's params come before the experts'
+  for (const auto& p : main.params())
+    if (p->name.rfind("pose_head.", 0) != 0)
+      translation_end = std::max(translation_end, p->offset + shape_numel(p->shape));
+  REQUIRE(translation_end > 0);
+  for (const auto& p : main.params())
+    if (p->name.rfind("pose_head.", 0) == 0) REQUIRE(p->offset >= translation_end);
+
+  auto [main_gate, gating_gate] = grads(0.0f, 1.0f);
+  for (size_t i = 0; i < main_gate.size(); ++i) {
+    INFO("main group element " << i);
+    REQUIRE(main_gate[i] == 0.0f);  // translation network and experts: exactly nothing
+  }
+  CHECK(abs_sum(gating_gate, 0, gating_gate.size()) > 0);
+
+  auto [main_reg, gating_reg] = grads(1.0f, 0.0f);
+  CHECK(abs_sum(main_reg, 0, translation_end) > 0);
+  CHECK(abs_sum(main_reg, translation_end, main_reg.size()) > 0);
+  CHECK(abs_sum(gating_reg, 0, gating_reg.size()) > 0);
+
+  // Two passes are exact: the gating gradient of L_B + L_V equals that of a G step (translation
+  // and experts frozen, r a constant, one pass), bit for bit.
+  main.set_requires_grad(false);
+  auto [main_g, gating_g] = grads(0.0f, 1.0f);
+  main.set_requires_grad(true);
+  CHECK(gating_g == gating_gate);
 }

@@ -14,8 +14,9 @@ A model is a translation network plus two swappable parts, each its own small cl
       motion_primitives  MotionPrimitivesHead: K experts blended per frame by alpha =
                          softmax(gating(r)) (Saunders et al., "Mixed SIGNals: Sign Language
                          Production via a Mixture of Motion Primitives", ICCV 2021, eq. 6;
-                         docs/moe.md), plus the balance and variance losses on alpha. The
-                         experts and the gating network are mixture networks:
+                         docs/moe.md), plus the balance and variance losses on alpha (from a
+                         gating pass on r.detach(): they never reach r). The experts and the
+                         gating network are mixture networks:
           causal_transformer  CausalTransformerNet: input Linear, causal pre-norm encoder
                               layers, final LayerNorm, output Linear.
           mlp                 MlpNet: Linear, ReLU, dropout, Linear, frame by frame.
@@ -510,7 +511,9 @@ class LinearHead(PoseHead):
 
 class MotionPrimitivesHead(PoseHead):
     """K experts over r, blended per frame by alpha = softmax(gating(r)) (Mixed SIGNals eq. 6;
-    docs/moe.md). Losses: PT's MSE on the blended frames, L_B and L_V on alpha."""
+    docs/moe.md), with epsilon: by (1 - eps) alpha + eps / K_active over the unmasked experts.
+    Losses: PT's MSE on the blended frames, L_B and L_V on alpha from the gating network on
+    r.detach() (they regularise the gating network alone)."""
     type_name, loss_terms = "motion_primitives", ("regression", "balance", "variance")
     stacked = ("experts", "gating")
 
@@ -553,29 +556,46 @@ class MotionPrimitivesHead(PoseHead):
         bad = ecls.random_settings(eo, f"{where}.expert") + gcls.random_settings(go, f"{where}.gating")
         return bad + ([f"{where}.mode (must be blend)"] if self.o["mode"] != "blend" else [])
 
+    def gate(self, r, lengths, cache=None, offset=0):
+        """alpha = softmax(gating(r)) with the masked experts' logits at -1e30 (alpha exactly 0)."""
+        logits = self.gating(r, lengths, cache, offset)  # [B, T, K]
+        if self.o["masked_experts"]:
+            logits = logits.masked_fill(self.masked(logits.device), -1e30)  # the C++ value
+        return torch.softmax(logits, dim=-1)
+
+    def masked(self, device):
+        m = torch.zeros(self.o["num_experts"], dtype=torch.bool, device=device)
+        m[self.o["masked_experts"]] = True
+        return m
+
     def forward(self, r, lengths=None, cache=None, offset=0, guide=None):
         if cache is None:
             cache = {"experts": [None] * len(self.experts), "gating": None}
         ye = torch.stack([e(r, lengths, c, offset) for e, c in zip(self.experts, cache["experts"])], dim=2)
-        logits = self.gating(r, lengths, cache["gating"], offset)  # [B, T, K]
-        if self.o["masked_experts"]:
-            masked = torch.zeros(logits.shape[-1], dtype=torch.bool, device=logits.device)
-            masked[self.o["masked_experts"]] = True
-            logits = logits.masked_fill(masked, -1e30)  # the C++ value (softmax gives 0)
-        alpha = torch.softmax(logits, dim=-1)
+        alpha = self.gate(r, lengths, cache["gating"], offset)
+        out = {"alpha": alpha, "experts": ye}
         if self.o["mode"] == "blend":
-            y = (alpha[..., None] * ye).sum(dim=2)
+            eps, w = self.o["epsilon"], alpha
+            if eps > 0:  # (1 - eps) alpha + eps / K_active on the unmasked experts, 0 on the masked
+                active = ~self.masked(alpha.device)
+                w = torch.where(active, (1 - eps) * alpha + eps / int(active.sum()), torch.zeros_like(alpha))
+            out["frames"] = (w[..., None] * ye).sum(dim=2)
+            # L_B and L_V regularise the gating network only: their alpha comes from a pass on
+            # r.detach(), so they never reach the translation network (the frames keep the pass
+            # on r, whose gradient reaches r). layers/motion_primitives.cpp, forward().
+            if r.requires_grad and torch.is_grad_enabled():
+                out["alpha_regularised"] = self.gate(r.detach(), lengths)
         elif self.o["mode"] == "argmax":
-            y = ye.gather(2, alpha.argmax(-1)[..., None, None].expand(-1, -1, 1, ye.shape[-1])).squeeze(2)
+            out["frames"] = ye.gather(2, alpha.argmax(-1)[..., None, None].expand(-1, -1, 1, ye.shape[-1])).squeeze(2)
         else:
             raise ValueError("mixture mode sample is random: the peer implements blend and argmax")
-        return {"frames": y, "alpha": alpha, "experts": ye}
+        return out
 
     def new_cache(self):
         return {"experts": [e.new_cache() for e in self.experts], "gating": self.gating.new_cache()}
 
     def losses(self, out, target, lengths):
-        lb, lv = self.gate_losses(out["alpha"], lengths)
+        lb, lv = self.gate_losses(out.get("alpha_regularised", out["alpha"]), lengths)
         return {"regression": reg_loss_pt(out["frames"], target), "balance": lb, "variance": lv}
 
     def gate_losses(self, alpha, lengths):

@@ -3,7 +3,8 @@
 
 1. Math: the MDN NLL against a direct numpy loop, torch.autograd.gradcheck of the MDN loss
    (NLL + counter MSE) through the head's own Linears in float64, the MLP mixture network
-   against numpy, the MDN argmax tie rule.
+   against numpy, the MDN argmax tie rule, the mixture's balance and variance reaching the
+   gating network only, and the blend's epsilon.
 2. Config: the presets, the old keys refused, the names and shapes `names` prints.
 3. Plumbing: for PT, MOMP, PT + MDN and MOMP with MLP experts (small sizes), random float32
    parameters written with the `names` shapes, a synthetic dump made by the peer itself (float64
@@ -135,6 +136,43 @@ x = rng.normal(size=(2, 3, 6))
 W1, b1, W2, b2 = (p.detach().numpy() for p in (net.linear_in.weight, net.linear_in.bias, net.linear_out.weight, net.linear_out.bias))
 expect(np.allclose(net(torch.tensor(x), None).detach().numpy(), np.maximum(x @ W1.T + b1, 0) @ W2.T + b2, rtol=1e-13),
        "MlpNet = linear_out(relu(linear_in(r)))")
+
+# The mixture head: L_B + L_V reach the gating network only (a pass on r.detach()), and the
+# blend's epsilon mixes (1 - eps) alpha + eps / K_active over the unmasked experts.
+SMALL_NET = {"hidden_size": 8, "num_layers": 1, "num_heads": 2, "ff_size": 16}
+mix_opts = mt.MotionPrimitivesHead.options({"num_experts": 3, "expert": SMALL_NET, "gating": SMALL_NET}, "mix")
+mix = mt.MotionPrimitivesHead(mix_opts, 8).double()
+upstream = torch.nn.Linear(5, 8).double()  # stands in for the translation network
+x = torch.tensor(rng.normal(size=(2, 4, 5)))
+mlens = torch.tensor([4, 3])
+mix.zero_grad(), upstream.zero_grad()
+out = mix(upstream(x), mlens)
+lb, lv = mix.gate_losses(out["alpha_regularised"], mlens)
+(lb + lv).backward()
+gating_grad = torch.cat([p.grad.flatten() for p in mix.gating.parameters()])
+expect(all(p.grad is None or not p.grad.any() for p in upstream.parameters()) and
+       all(p.grad is None for p in mix.experts.parameters()) and gating_grad.abs().sum() > 0,
+       "mixture: L_B + L_V give the upstream (translation) and the experts no gradient, the gating network some")
+mix.zero_grad()
+with torch.no_grad():
+    r_const = upstream(x)
+sum(mix.gate_losses(mix(r_const, mlens)["alpha"], mlens)).backward()  # a G step: r constant, one pass
+expect("alpha_regularised" not in mix(r_const, mlens) and
+       torch.equal(torch.cat([p.grad.flatten() for p in mix.gating.parameters()]), gating_grad),
+       "mixture: the pass on r.detach() gives the gating network a G step's gradient of L_B + L_V")
+upstream.zero_grad()
+reg = mix(upstream(x), mlens)["frames"].square().sum()
+reg.backward()
+expect(upstream.weight.grad.abs().sum() > 0, "mixture: the regression still reaches the upstream network")
+mix_opts_eps = dict(mix_opts, epsilon=0.4, masked_experts=[1])
+mix_eps = mt.MotionPrimitivesHead(mix_opts_eps, 8).double()
+mix_eps.load_state_dict(mix.state_dict())
+with torch.no_grad():
+    o = mix_eps(r_const, mlens)
+    a, ye = o["alpha"].numpy(), o["experts"].numpy()
+    w = np.where(np.arange(3) == 1, 0.0, 0.6 * a + 0.4 / 2)
+    expect(np.all(a[..., 1] == 0) and np.allclose(o["frames"].numpy(), (w[..., None] * ye).sum(axis=2), rtol=1e-13),
+           "mixture: blend weights (1 - eps) alpha + eps / K_active, 0 on a masked expert")
 
 # ---------------------------------------------------------------------------------------------
 # 2. Config
