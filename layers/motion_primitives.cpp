@@ -18,6 +18,20 @@ struct RecordingGuard {
   ~RecordingGuard() { tape.set_recording(saved); }
 };
 
+// Makes `op` the index of the tape's next RNG op (same seed and step). Tape has no setter for
+// it: set_rng restarts the count at 0, then it counts up.
+void seek_rng_op(Tape& tape, uint32_t op) {
+  tape.set_rng(tape.rng_seed(), tape.rng_step());
+  for (uint32_t i = 0; i < op; ++i) tape.next_rng_op();
+}
+
+// The index the tape's next RNG op will get, without taking it.
+uint32_t peek_rng_op(Tape& tape) {
+  const uint32_t op = tape.next_rng_op();
+  seek_rng_op(tape, op);
+  return op;
+}
+
 struct MixtureState : StepState {
   std::unique_ptr<StepState> experts, gating;
 };
@@ -93,9 +107,9 @@ std::string MotionPrimitives::describe() const {
          mixture_mode_name(options_.mode) + ", gating in group '" + gating_group_->name() + "'";
 }
 
-Var MotionPrimitives::gate(Tape& tape, const Var& logits, const MixtureRun& run) const {
+Tensor MotionPrimitives::mask(Device& device, const MixtureRun& run) const {
   const size_t K = options_.num_experts;
-  if (run.masked_experts.empty()) return softmax(tape, logits);
+  if (run.masked_experts.empty()) return Tensor();
   if (run.masked_experts != mask_list_ || !mask_.defined()) {
     // Uploaded once per distinct list, so a decode loop does no host transfer per step.
     std::vector<int32_t> masked(K, 0);
@@ -107,26 +121,35 @@ Var MotionPrimitives::gate(Tape& tape, const Var& logits, const MixtureRun& run)
     size_t active = 0;
     for (int32_t m : masked) active += m == 0;
     MOMP_REQUIRE(active > 0, ConfigError, path() << ": masking every expert leaves nothing to blend");
-    mask_ = Tensor::from_host_i32(tape.device(), {K}, masked);
+    mask_ = Tensor::from_host_i32(device, {K}, masked);
     mask_list_ = run.masked_experts;
   }
-  return softmax(tape, mask_logits(tape, logits, mask_));
+  return mask_;
+}
+
+Var MotionPrimitives::gate(Tape& tape, const Var& logits, const MixtureRun& run) const {
+  Tensor masked = mask(tape.device(), run);
+  return softmax(tape, masked.defined() ? mask_logits(tape, logits, masked) : logits);
 }
 
 void MotionPrimitives::combine(Tape& tape, const Var& ye, const Var& alpha, const MixtureRun& run,
                                Outputs& out) const {
   out.set("alpha", alpha);
   out.set("experts", ye);
+  const Tensor masked = mask(tape.device(), run);
   Tensor choice;
   switch (run.mode) {
-    case MixtureMode::blend:
-      out.set("frames", moe_blend(tape, ye, alpha, frame_size_));
+    case MixtureMode::blend: {
+      // eps = 0 blends alpha itself (no mixing op: the same bits as without epsilon).
+      const Var w = run.epsilon > 0.0f ? mix_uniform(tape, alpha, run.epsilon, masked) : alpha;
+      out.set("frames", moe_blend(tape, ye, w, frame_size_));
       return;
+    }
     case MixtureMode::sample:
-      choice = choose_expert(alpha.value(), run.epsilon, false, next_rng_key(tape));
+      choice = choose_expert(alpha.value(), masked, run.epsilon, false, next_rng_key(tape));
       break;
     case MixtureMode::argmax:
-      choice = choose_expert(alpha.value(), 0.0f, true, RngKey{});
+      choice = choose_expert(alpha.value(), masked, 0.0f, true, RngKey{});
       break;
   }
   out.set("choice", Var::constant(choice));
@@ -139,10 +162,28 @@ void MotionPrimitives::forward(Tape& tape, const Var& r, const Tensor& lengths, 
   // A frozen gating network, or a mode whose alpha gets no gradient: record nothing for it
   // (its ops then return constants, so alpha is detached and r gets nothing through it).
   const bool record = gating_group_->requires_grad() && run.mode == MixtureMode::blend;
+  // L_B and L_V regularise the gating network alone (docs/model.md, Balance and variance
+  // losses), but the GN reads r: when r records gradients (the translation network trains in
+  // this step), they would reach the translation network through the GN. Then a second GN pass
+  // on a constant view of r gives "alpha_regularised" for those losses, and the first pass (on
+  // r) gives the blend's alpha. Two passes are exact: the GN gets both losses' gradients, r only
+  // the regression's. Detaching the GN's input for everything would also drop the regression's
+  // gradient into r through the GN, which the joint stage keeps (docs/design.md). With r a
+  // constant (G steps) one pass already gives exactly that: no second pass.
+  const bool split = record && tape.recording() && r.requires_grad();
+  const uint32_t rng_op = split ? peek_rng_op(tape) : 0;
   Var alpha;
   {
     RecordingGuard guard(tape, record);
     alpha = gate(tape, gating_->forward(tape, r, lengths), run);
+  }
+  if (split) {
+    // The same RNG op indices as the first pass: the same dropout masks, so the same alpha; the
+    // counter ends where the first pass left it.
+    seek_rng_op(tape, rng_op);
+    Var second = gate(tape, gating_->forward(tape, Var::constant(r.value()), lengths), run);
+    // A caller may backpropagate without the losses (frames only): then this pass gets zeros.
+    out.set("alpha_regularised", optional_output(tape, second));
   }
   combine(tape, ye, alpha, run, out);
 }
@@ -150,7 +191,9 @@ void MotionPrimitives::forward(Tape& tape, const Var& r, const Tensor& lengths, 
 void MotionPrimitives::losses(Tape& tape, const Outputs& out, const LossTargets& targets, LossTerms& terms) {
   terms.emplace_back("regression",
                      reg_loss(tape, out.get("frames"), targets.frames, targets.regression, targets.lengths));
-  Var both = alpha_losses(tape, out.get("alpha"), targets.lengths, options_.literal_eq9_eq10);
+  // The second gating pass's alpha when forward() made one (r records gradients: see there).
+  const Var& alpha = out.has("alpha_regularised") ? out.get("alpha_regularised") : out.get("alpha");
+  Var both = alpha_losses(tape, alpha, targets.lengths, options_.literal_eq9_eq10);
   terms.emplace_back("balance", slice(tape, both, 0, 0, 1));
   terms.emplace_back("variance", slice(tape, both, 0, 1, 2));
 }

@@ -3,10 +3,13 @@
 // docs/moe.md): K experts and a gating network, each a mixture network built by type from its
 // own `expert:` / `gating:` section (`causal_transformer` by default, `mlp` for per-frame MLPs).
 // The K experts are one network with K groups, so they run in the same launches whatever their
-// type. Modes: blend (soft, eq. 6), sample (one expert per frame from (1 - eps) alpha + eps / K,
-// Philox-keyed, gradient only to the chosen expert), argmax; experts can be masked (logit ->
-// -1e30). The gating network's parameters go to their own group (`gating_group`, default
-// "gating": its own learning rate, frozen in F steps).
+// type. Modes: blend (soft, eq. 6, with the weights (1 - eps) alpha + eps / K_active),
+// sample (one expert per frame drawn from those weights, Philox-keyed, gradient only to the
+// chosen expert), argmax. K_active counts the unmasked experts: a masked expert (logit ->
+// -1e30) gets blend weight exactly 0 and is never chosen, whatever eps. The gating network's
+// parameters go to their own group (`gating_group`, default "gating": its own learning rate,
+// frozen in F steps). The balance and variance losses reach the gating network only, never r
+// (a second gating pass on a constant r when r records gradients; see forward()).
 #pragma once
 #include <vector>
 
@@ -22,7 +25,7 @@ class MotionPrimitives : public PoseHead {
     ConfigNode expert, gating;  ///< the networks' sections (built by type)
     std::string gating_group = "gating";
     MixtureMode mode = MixtureMode::blend;  ///< default run
-    float epsilon = 0.0f;
+    float epsilon = 0.0f;                   ///< uniform share of the blend weights and of sample mode's draw
     std::vector<int> masked_experts;
     bool literal_eq9_eq10 = false;  ///< eq. 9/10 as printed (they cancel; docs/model.md)
     static Options from_yaml(const ConfigNode& node);
@@ -31,13 +34,18 @@ class MotionPrimitives : public PoseHead {
   std::string type() const override { return "motion_primitives"; }
   std::string describe() const override;
 
-  /// Outputs "frames" (blended or selected, [B, T, F]), "alpha" [B, T, K] (detached in sample
-  /// and argmax modes and when the gating group is frozen), "experts" [B, T, K F] and, in
-  /// sample / argmax mode, "choice" (int32 [B, T]). The gating network runs without recording
-  /// when its group is frozen or the mode is not blend, so it then records nothing. Sample
-  /// mode takes one RNG op index from the tape.
+  /// Outputs "frames" (blended or selected, [B, T, F]), "alpha" [B, T, K] (the gating
+  /// softmax, eps not mixed in; detached in sample and argmax modes and when the gating group is
+  /// frozen), "experts" [B, T, K F] and, in sample / argmax mode, "choice" (int32 [B, T]). In
+  /// blend mode with the gating group training and r recording gradients (the tape records and
+  /// r needs a gradient), also "alpha_regularised": alpha's values from a second gating pass on
+  /// a constant view of r (the same dropout masks), for the balance and variance losses; in
+  /// every other case the gating network runs once. It runs without recording when its group is
+  /// frozen or the mode is not blend, so it then records nothing. Sample mode takes one RNG op
+  /// index from the tape.
   void forward(Tape& tape, const Var& r, const Tensor& lengths, const MixtureRun& run, Outputs& out) override;
-  /// "regression" (frames), "balance" and "variance" (L_B, L_V on alpha over valid frames).
+  /// "regression" (frames), "balance" and "variance" (L_B, L_V over the valid frames, on
+  /// "alpha_regularised" when forward() made it, else on "alpha").
   void losses(Tape& tape, const Outputs& out, const LossTargets& targets, LossTerms& terms) override;
   std::unique_ptr<StepState> start(Device& device, size_t batch, size_t max_len) override;
   void step(Tape& tape, const Var& r_new, StepState* state, const MixtureRun& run, Outputs& out) override;
@@ -52,6 +60,8 @@ class MotionPrimitives : public PoseHead {
   ParamGroup& gating_group() const { return *gating_group_; }
 
  private:
+  /// The int32 [K] mask of run.masked_experts (cached per list), undefined when none is masked.
+  Tensor mask(Device& device, const MixtureRun& run) const;
   Var gate(Tape& tape, const Var& logits, const MixtureRun& run) const;  ///< mask + softmax
   void combine(Tape& tape, const Var& ye, const Var& alpha, const MixtureRun& run, Outputs& out) const;
   Options options_;

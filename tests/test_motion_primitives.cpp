@@ -11,6 +11,7 @@
 #include "core/ag_ops.hpp"
 #include "tests/support/opcase.hpp"
 #include "core/rng.hpp"
+#include "layers/model.hpp"
 #include "layers/motion_primitives.hpp"
 #include "tests/opcase_test.hpp"
 #include "tests/test_device.hpp"
@@ -113,10 +114,11 @@ struct Mixture {
     experts.finalize(test_device(), seed);
     gating.finalize(test_device(), seed + 1);
   }
+  Outputs out;  ///< the last run()'s outputs, by name
   MixtureOutput run(Tape& tape, const Var& r, const Tensor& lengths, const MixtureRun& run) {
-    Outputs o;
-    layer->forward(tape, r, lengths, run, o);
-    return mixture_output(o);
+    out = Outputs();
+    layer->forward(tape, r, lengths, run, out);
+    return mixture_output(out);
   }
   MixtureOutput step(Tape& tape, const Var& r, StepState* state, const MixtureRun& run) {
     Outputs o;
@@ -233,42 +235,118 @@ TEST_CASE("moe_blend and moe_select: forward and backward against finite differe
       1e-2, 1e-3);
 }
 
-TEST_CASE("choose_expert replays the host Philox draw and argmax takes the first largest", "[moe]") {
+TEST_CASE("choose_expert replays the host Philox draw, skips masked experts, argmax takes the first largest",
+          "[moe]") {
   Device& d = test_device();
   const size_t rows = 333, K = 5;
   HostRng rng(6);
+  // Masked experts keep a non-zero alpha here: the draw must ignore it, not rely on the softmax.
   auto alpha = softmax_rows(rng.uniform_vector(rows * K, -2, 2), K);
   Tensor a = Tensor::from_host(d, {rows, K}, alpha);
+  const std::vector<int32_t> mask13 = {0, 1, 0, 1, 0};
   RngKey key{11, 7, 3};
-  for (float eps : {0.0f, 0.25f, 1.0f}) {
-    auto c = choose_expert(a, eps, false, key).to_host_i32();
-    for (size_t r = 0; r < rows; ++r) {
-      float total = 0, acc = 0;
-      for (size_t k = 0; k < K; ++k) total += (1.0f - eps) * alpha[r * K + k] + eps / (float)K;
-      float target = uniform_from_bits(random_at(key.seed, key.step, key.op, (uint32_t)r)) * total;
-      int pick = (int)K - 1;
-      for (size_t k = 0; k < K; ++k) {
-        acc += (1.0f - eps) * alpha[r * K + k] + eps / (float)K;
-        if (acc >= target) {
-          pick = (int)k;
-          break;
+  for (bool with_mask : {false, true}) {
+    const std::vector<int32_t> masked = with_mask ? mask13 : std::vector<int32_t>(K, 0);
+    Tensor mask = with_mask ? Tensor::from_host_i32(d, {K}, mask13) : Tensor();
+    const size_t active = with_mask ? 3 : K;
+    for (float eps : {0.0f, 0.25f, 1.0f}) {
+      INFO("mask " << with_mask << " eps " << eps);
+      auto c = choose_expert(a, mask, eps, false, key).to_host_i32();
+      // The kernel's float arithmetic in its order: the same pick to the bit.
+      const float share = eps / (float)active;
+      for (size_t r = 0; r < rows; ++r) {
+        float total = 0, acc = 0;
+        for (size_t k = 0; k < K; ++k)
+          if (!masked[k]) total += (1.0f - eps) * alpha[r * K + k] + share;
+        float target = uniform_from_bits(random_at(key.seed, key.step, key.op, (uint32_t)r)) * total;
+        int pick = -1, last = -1;
+        for (size_t k = 0; k < K && pick < 0; ++k) {
+          if (masked[k]) continue;
+          last = (int)k;
+          acc += (1.0f - eps) * alpha[r * K + k] + share;
+          if (acc >= target) pick = (int)k;
         }
+        if (pick < 0) pick = last;
+        REQUIRE(c[r] == pick);
+        REQUIRE(masked[(size_t)c[r]] == 0);
       }
-      REQUIRE(c[r] == pick);
+    }
+    auto am = choose_expert(a, mask, 0.0f, true, key).to_host_i32();
+    for (size_t r = 0; r < rows; ++r) {
+      REQUIRE(masked[(size_t)am[r]] == 0);
+      for (size_t k = 0; k < K; ++k)
+        if (!masked[k]) CHECK(alpha[r * K + k] <= alpha[r * K + (size_t)am[r]]);
     }
   }
-  auto am = choose_expert(a, 0.0f, true, key).to_host_i32();
-  for (size_t r = 0; r < rows; ++r)
-    for (size_t k = 0; k < K; ++k) CHECK(alpha[r * K + k] <= alpha[r * K + (size_t)am[r]]);
   // The frequencies follow (1 - eps) alpha + eps / K over many draws of one distribution.
   const size_t n = 20000;
   std::vector<float> one(n * K);
   for (size_t r = 0; r < n; ++r)
     for (size_t k = 0; k < K; ++k) one[r * K + k] = alpha[k];
-  auto c = choose_expert(Tensor::from_host(d, {n, K}, one), 0.5f, false, key).to_host_i32();
+  auto c = choose_expert(Tensor::from_host(d, {n, K}, one), Tensor(), 0.5f, false, key).to_host_i32();
   std::vector<double> freq(K, 0);
   for (int v : c) freq[(size_t)v] += 1.0 / n;
   for (size_t k = 0; k < K; ++k) CHECK(freq[k] == Approx(0.5 * alpha[k] + 0.1).margin(0.015));  // ~4 sigma
+}
+
+TEST_CASE("sample at eps = 1 with a mask: never a masked expert, the unmasked ones equally often", "[moe]") {
+  Device& d = test_device();
+  const size_t n = 20000, K = 5;
+  // alpha puts 0.9 on masked expert 0: at eps = 1 alpha must not matter at all.
+  std::vector<float> alpha(n * K, 0.025f);
+  for (size_t r = 0; r < n; ++r) alpha[r * K] = 0.9f;
+  const std::vector<int32_t> masked = {1, 0, 1, 0, 0};
+  auto c = choose_expert(Tensor::from_host(d, {n, K}, alpha), Tensor::from_host_i32(d, {K}, masked), 1.0f,
+                         false, RngKey{5, 1, 0})
+               .to_host_i32();
+  std::vector<double> freq(K, 0);
+  for (int v : c) freq[(size_t)v] += 1.0 / n;
+  CHECK(freq[0] == 0.0);
+  CHECK(freq[2] == 0.0);
+  // One third each; sigma = sqrt(2/9 / n) = 0.0033, so 0.015 is about 4.5 sigma.
+  for (size_t k : {1, 3, 4}) CHECK(freq[k] == Approx(1.0 / 3.0).margin(0.015));
+}
+
+TEST_CASE("mix_uniform: (1 - eps) alpha + eps / K_active on unmasked experts, exactly 0 on masked", "[moe]") {
+  Device& d = test_device();
+  const size_t B = 2, T = 3, K = 4, F = 5;
+  HostRng rng(15);
+  auto ye = rng.uniform_vector(B * T * K * F), alpha = softmax_rows(rng.uniform_vector(B * T * K, -2, 2), K);
+  auto wl = rng.uniform_vector(B * T * F);
+  const std::vector<int32_t> mask1 = {0, 1, 0, 0};
+  for (bool with_mask : {false, true})
+    for (float eps : {0.3f, 1.0f}) {
+      INFO("mask " << with_mask << " eps " << eps);
+      Tensor mask = with_mask ? Tensor::from_host_i32(d, {K}, mask1) : Tensor();
+      const double active = with_mask ? 3.0 : (double)K;
+      Tape tape(d);
+      Var yv = Var::constant(Tensor::from_host(d, {B, T, K * F}, ye));
+      Var w = mix_uniform(tape, Var::constant(Tensor::from_host(d, {B, T, K}, alpha)), eps, mask);
+      auto wh = w.value().to_host();
+      auto y = moe_blend(tape, yv, w, F).value().to_host();
+      for (size_t r = 0; r < B * T; ++r) {
+        std::vector<double> ref(K);
+        for (size_t k = 0; k < K; ++k) {
+          const bool off = with_mask && mask1[k];
+          ref[k] = off ? 0.0 : (1.0 - eps) * alpha[r * K + k] + eps / active;
+          if (off)
+            CHECK(wh[r * K + k] == 0.0f);  // exactly, though alpha is not 0 there
+          else
+            CHECK(wh[r * K + k] == Approx(ref[k]).margin(1e-7));
+        }
+        for (size_t f = 0; f < F; ++f) {
+          double s = 0;
+          for (size_t k = 0; k < K; ++k) s += ref[k] * ye[(r * K + k) * F + f];
+          CHECK(y[r * F + f] == Approx(s).margin(1e-6));
+        }
+      }
+      fd_check(
+          {{B, T, K * F}, {B, T, K}}, {ye, alpha},
+          [&](Tape& t, const std::vector<Var>& v) {
+            return weighted(t, moe_blend(t, v[0], mix_uniform(t, v[1], eps, mask), F), wl);
+          },
+          1e-2f, 1e-2, 1e-3);  // bilinear in (ye, alpha): central differences exact up to rounding
+    }
 }
 
 TEST_CASE("balance and variance losses: values, literal eq. 9 + 10 = 0, gradients", "[moe]") {
@@ -377,49 +455,53 @@ TEST_CASE("the K batched experts equal K separate one-expert networks", "[moe]")
   }
 }
 
-TEST_CASE("a tiny mixture's gradients match finite differences (blend)", "[moe][grad]") {
+TEST_CASE("a tiny mixture's gradients match finite differences (blend, with and without epsilon)",
+          "[moe][grad]") {
   Device& d = test_device();
-  const size_t K = 2, B = 2, T = 4, dr = 5, F = 3;
+  const size_t K = 3, B = 2, T = 4, dr = 5, F = 3;
   Mixture m(mixture_yaml(K, dr, 4, 1, 2, 6), F, 31);
   HostRng rng(9);
   Tensor r = Tensor::from_host(d, {B, T, dr}, rng.uniform_vector(B * T * dr));
   Tensor lengths = Tensor::from_host_i32(d, {B}, {4, 3});
   Tensor w = Tensor::from_host(d, {B, T, F}, rng.uniform_vector(B * T * F));
-  auto loss_of = [&](Tape& tape) {
-    MixtureOutput o = m.run(tape, Var::constant(r), lengths, MixtureRun{});
-    return add(tape, sum_all(tape, mul(tape, o.y, Var::constant(w))),
-               scale(tape, m.gate_weighted(tape, o.alpha, lengths), 0.1f));
-  };
-  for (ParamGroup* g : {&m.experts, &m.gating}) {
-    Tape tape(d);
-    tape.set_training(false);
-    m.experts.zero_grad();
-    m.gating.zero_grad();
-    tape.backward(loss_of(tape));
-    auto grads = g->grads().to_host();
-    auto values = g->values().to_host();
-    Tape eval(d);
-    eval.set_training(false);
-    eval.set_recording(false);
-    size_t checked = 0;
-    for (size_t i = 0; i < g->size(); i += 7) {
-      if (grads[i] == 0.0f) continue;
-      float orig = values[i];
-      auto at = [&](float v) {
-        values[i] = v;
-        g->values().copy_from_host(values);
-        return (double)loss_of(eval).value().to_host()[0];
-      };
-      // eps 5e-4: with ff 6 and d 4, 2e-3 moved a ReLU across its kink on one coordinate (3%
-      // off); the O(1) float loss still resolves the difference to about 2e-4.
-      const float eps = 5e-4f;
-      double numeric = (at(orig + eps) - at(orig - eps)) / (2.0 * eps);
-      at(orig);
-      INFO(g->name() << " element " << i << ": analytic " << grads[i] << ", numeric " << numeric);
-      CHECK(std::fabs(numeric - grads[i]) <= 2e-2 * std::fabs(numeric) + 2e-3);
-      ++checked;
+  for (const MixtureRun& run : {MixtureRun{}, MixtureRun{MixtureMode::blend, 0.4f, {1}}}) {
+    INFO("eps " << run.epsilon << ", " << run.masked_experts.size() << " masked");
+    auto loss_of = [&](Tape& tape) {
+      MixtureOutput o = m.run(tape, Var::constant(r), lengths, run);
+      return add(tape, sum_all(tape, mul(tape, o.y, Var::constant(w))),
+                 scale(tape, m.gate_weighted(tape, o.alpha, lengths), 0.1f));
+    };
+    for (ParamGroup* g : {&m.experts, &m.gating}) {
+      Tape tape(d);
+      tape.set_training(false);
+      m.experts.zero_grad();
+      m.gating.zero_grad();
+      tape.backward(loss_of(tape));
+      auto grads = g->grads().to_host();
+      auto values = g->values().to_host();
+      Tape eval(d);
+      eval.set_training(false);
+      eval.set_recording(false);
+      size_t checked = 0;
+      for (size_t i = 0; i < g->size(); i += 7) {
+        if (grads[i] == 0.0f) continue;
+        float orig = values[i];
+        auto at = [&](float v) {
+          values[i] = v;
+          g->values().copy_from_host(values);
+          return (double)loss_of(eval).value().to_host()[0];
+        };
+        // eps 5e-4: with ff 6 and d 4, 2e-3 moved a ReLU across its kink on one coordinate (3%
+        // off); the O(1) float loss still resolves the difference to about 2e-4.
+        const float eps = 5e-4f;
+        double numeric = (at(orig + eps) - at(orig - eps)) / (2.0 * eps);
+        at(orig);
+        INFO(g->name() << " element " << i << ": analytic " << grads[i] << ", numeric " << numeric);
+        CHECK(std::fabs(numeric - grads[i]) <= 2e-2 * std::fabs(numeric) + 2e-3);
+        ++checked;
+      }
+      CHECK(checked > 10);
     }
-    CHECK(checked > 10);
   }
 }
 
@@ -559,8 +641,11 @@ TEST_CASE("masked experts get alpha 0 and are never chosen; options are validate
   Tensor lengths = Tensor::from_host_i32(d, {B}, {5, 5});
   Tape tape(d);
   tape.set_recording(false);
-  for (MixtureMode mode : {MixtureMode::blend, MixtureMode::argmax, MixtureMode::sample}) {
-    MixtureOutput o = m.run(tape, r, lengths, MixtureRun{mode, 0.0f, {1, 2}});
+  // eps = 1: sample mode's draw and the blend weights ignore alpha, and still skip experts 1, 2.
+  for (auto [mode, eps] : {std::pair{MixtureMode::blend, 0.0f}, std::pair{MixtureMode::argmax, 0.0f},
+                           std::pair{MixtureMode::sample, 0.0f}, std::pair{MixtureMode::sample, 1.0f}}) {
+    INFO(mixture_mode_name(mode) << " eps " << eps);
+    MixtureOutput o = m.run(tape, r, lengths, MixtureRun{mode, eps, {1, 2}});
     auto a = o.alpha.value().to_host();
     for (size_t row = 0; row < B * T; ++row) {
       CHECK(a[row * K + 1] == 0.0f);
@@ -592,4 +677,256 @@ TEST_CASE("masked experts get alpha 0 and are never chosen; options are validate
   // The experts in the build's group, the gating network in its own ("gating" by default).
   CHECK(groups.get("main").count() + groups.get("gating").count() == layer->param_count());
   CHECK(groups.get("gating").count() > 0);
+}
+
+TEST_CASE(
+    "the mixture's blend honours epsilon over the unmasked experts; eps = 0 is the plain blend, bit for bit",
+    "[moe]") {
+  Device& d = test_device();
+  const size_t K = 4, B = 2, T = 5, dr = 6, F = 3;
+  Mixture m(mixture_yaml(K, dr, 8, 1, 2, 8), F, 73);
+  HostRng rng(16);
+  Var r = Var::constant(Tensor::from_host(d, {B, T, dr}, rng.uniform_vector(B * T * dr)));
+  Tensor lengths = Tensor::from_host_i32(d, {B}, {5, 3});
+  // eps = 0: no mixing op on the tape, and the frames are moe_blend of alpha itself.
+  Tape plain(d);
+  MixtureOutput o0 = m.run(plain, r, lengths, MixtureRun{MixtureMode::blend, 0.0f, {}});
+  const size_t plain_closures = plain.size();
+  CHECK(o0.y.value().to_host() == moe_blend(plain, o0.experts, o0.alpha, F).value().to_host());
+  Tape mixed(d);
+  m.run(mixed, r, lengths, MixtureRun{MixtureMode::blend, 0.3f, {}});
+  CHECK(mixed.size() == plain_closures + 1);  // the one mix_uniform closure
+
+  for (float eps : {0.3f, 1.0f}) {
+    INFO("eps " << eps);
+    Tape tape(d);
+    tape.set_recording(false);
+    MixtureOutput o = m.run(tape, r, lengths, MixtureRun{MixtureMode::blend, eps, {1, 2}});
+    // "alpha" stays the gating softmax: the same as without epsilon.
+    CHECK(o.alpha.value().to_host() ==
+          m.run(tape, r, lengths, MixtureRun{MixtureMode::blend, 0.0f, {1, 2}}).alpha.value().to_host());
+    auto a = o.alpha.value().to_host(), ye = o.experts.value().to_host(), y = o.y.value().to_host();
+    for (size_t row = 0; row < B * T; ++row)
+      for (size_t f = 0; f < F; ++f) {
+        double s = 0;
+        for (size_t k : {0, 3}) s += ((1.0 - eps) * a[row * K + k] + eps / 2.0) * ye[(row * K + k) * F + f];
+        CHECK(y[row * F + f] == Approx(s).margin(1e-6));  // experts 1 and 2 weigh nothing
+      }
+  }
+}
+
+TEST_CASE("balance and variance read a second gating pass on a constant r when r records gradients",
+          "[moe]") {
+  Device& d = test_device();
+  const size_t K = 3, B = 2, T = 5, dr = 6, F = 4;
+  // Gating dropout 0.3 in training mode: the second pass must replay the first one's masks.
+  Mixture m(mixture_yaml(K, dr, 8, 1, 2, 8) + "    dropout: 0.3\n", F, 81);
+  HostRng rng(17);
+  Tensor rv = Tensor::from_host(d, {B, T, dr}, rng.uniform_vector(B * T * dr));
+  Tensor lengths = Tensor::from_host_i32(d, {B}, {5, 4});
+  Tensor w = Tensor::from_host(d, {B, T, F}, rng.uniform_vector(B * T * F));
+
+  Tape one(d);  // r constant (a frozen translation network): one gating pass
+  one.set_rng(3, 4);
+  MixtureOutput single = m.run(one, Var::constant(rv), lengths, MixtureRun{});
+  CHECK_FALSE(m.out.has("alpha_regularised"));
+  const size_t one_closures = one.size();
+  const uint32_t one_next_op = one.next_rng_op();
+
+  Tape two(d);  // r records gradients (the translation network trains): two passes
+  two.set_rng(3, 4);
+  MixtureOutput both = m.run(two, Var::with_grad(rv), lengths, MixtureRun{});
+  REQUIRE(m.out.has("alpha_regularised"));
+  const Var reg = m.out.get("alpha_regularised");
+  CHECK(reg.requires_grad());
+  CHECK(reg.value().to_host() == both.alpha.value().to_host());  // same dropout masks
+  CHECK(both.alpha.value().to_host() == single.alpha.value().to_host());
+  CHECK(two.next_rng_op() == one_next_op);  // later random ops keep their keys
+  Tape gating_only(d);
+  gating_only.set_rng(3, 4);
+  m.layer->gating().forward(gating_only, Var::constant(rv), lengths);
+  // One more GN pass, its softmax and the optional_output guard.
+  CHECK(two.size() == one_closures + gating_only.size() + 2);
+  Tape eval(d);
+  eval.set_training(false);
+  CHECK(m.run(eval, Var::constant(rv), lengths, MixtureRun{}).alpha.value().to_host() !=
+        single.alpha.value().to_host());  // dropout is really on in the passes above
+
+  // No second pass where alpha gets no gradient: frozen gating, sample and argmax modes.
+  Var r = Var::with_grad(rv);
+  for (MixtureMode mode : {MixtureMode::sample, MixtureMode::argmax}) {
+    Tape t(d);
+    m.run(t, r, lengths, MixtureRun{mode, 0.0f, {}});
+    CHECK_FALSE(m.out.has("alpha_regularised"));
+  }
+  m.gating.set_requires_grad(false);
+  Tape frozen(d);
+  m.run(frozen, r, lengths, MixtureRun{});
+  CHECK_FALSE(m.out.has("alpha_regularised"));
+  m.gating.set_requires_grad(true);
+
+  // The regression's gradient into r still goes through the gating network (not detached):
+  // central differences of sum(w * frames) in r, which moves alpha as well as the experts. No
+  // loss reads "alpha_regularised" here: its pass gets zeros (optional_output).
+  Mixture det(mixture_yaml(K, dr, 8, 1, 2, 8), F, 83);
+  fd_check(
+      {{B, T, dr}}, {rv.to_host()},
+      [&](Tape& t, const std::vector<Var>& v) {
+        Outputs o;
+        det.layer->forward(t, v[0], lengths, MixtureRun{}, o);
+        return sum_all(t, mul(t, o.get("frames"), Var::constant(w)));
+      },
+      5e-3f, 2e-2, 2e-3, 3);
+  // And the losses on alpha give r exactly nothing, while the gating network gets gradients.
+  det.experts.zero_grad();
+  det.gating.zero_grad();
+  Tape t(d);
+  t.set_training(false);
+  Var rg = Var::with_grad(rv);
+  Outputs o;
+  det.layer->forward(t, rg, lengths, MixtureRun{}, o);
+  LossTerms terms;
+  LossTargets targets;
+  targets.frames = Tensor::zeros(d, {B, T, F});
+  targets.lengths = lengths;
+  det.layer->losses(t, o, targets, terms);
+  REQUIRE(terms.size() == 3);
+  // The regression weighted 0 (the blend's closure needs the frames' gradient): exact zeros.
+  t.backward(add(t, scale(t, terms[0].second, 0.0f), add(t, terms[1].second, terms[2].second)));
+  for (float g : rg.grad().to_host()) REQUIRE(g == 0.0f);
+  double norm = 0;
+  for (float g : det.gating.grads().to_host()) norm += std::fabs(g);
+  CHECK(norm > 0);
+}
+
+TEST_CASE("sample mode with a masked expert: its parameters get exactly no gradient, the chosen ones do",
+          "[moe]") {
+  Device& d = test_device();
+  const size_t K = 3, B = 2, T = 6, dr = 6, F = 4;
+  Mixture m(mixture_yaml(K, dr, 8, 1, 2, 8), F, 91);
+  HostRng rng(18);
+  Var r = Var::with_grad(Tensor::from_host(d, {B, T, dr}, rng.uniform_vector(B * T * dr)));
+  Tensor lengths = Tensor::from_host_i32(d, {B}, {6, 5});
+  m.gating.set_requires_grad(false);  // an F step
+  m.experts.zero_grad();
+  Tape tape(d);
+  tape.set_rng(7, 1);
+  // eps = 1: the draw ignores alpha, and still must not pick masked expert 1.
+  MixtureOutput o = m.run(tape, r, lengths, MixtureRun{MixtureMode::sample, 1.0f, {1}});
+  auto choice = o.choice.to_host_i32();
+  std::vector<size_t> uses(K, 0);
+  for (int c : choice) ++uses[(size_t)c];
+  REQUIRE(uses[1] == 0);
+  REQUIRE(uses[0] > 0);
+  REQUIRE(uses[2] > 0);
+  tape.backward(sum_all(tape, mul(tape, o.y, o.y)));
+  // Every expert parameter is stacked [K, ...]: expert k's slice is the k-th of K equal parts.
+  auto grads = m.experts.grads().to_host();
+  std::vector<double> norm(K, 0);
+  size_t zeros_checked = 0;
+  for (const auto& p : m.experts.params()) {
+    REQUIRE(p->shape[0] == K);
+    const size_t n = shape_numel(p->shape) / K;
+    for (size_t k = 0; k < K; ++k)
+      for (size_t i = 0; i < n; ++i) {
+        const float g = grads[p->offset + k * n + i];
+        norm[k] += std::fabs(g);
+        if (k == 1) {
+          INFO(p->name << " element " << i);
+          REQUIRE(g == 0.0f);
+          ++zeros_checked;
+        }
+      }
+  }
+  CHECK(zeros_checked == m.experts.count() / K);
+  CHECK(norm[0] > 0);
+  CHECK(norm[2] > 0);
+}
+
+namespace {
+
+// A translation network (1 layer, d 8) with a 3-expert mixture pose head and no aux head.
+std::string tiny_momp_yaml() {
+  const std::string stack =
+      "    num_layers: 1\n    num_heads: 2\n    hidden_size: 8\n    ff_size: 12\n    dropout: 0.0\n";
+  const std::string net =
+      "      hidden_size: 8\n      num_layers: 1\n      num_heads: 2\n      ff_size: 12\n";
+  return "model:\n  type: pose_model\n  gaussian_noise: false\n  encoder:\n    type: transformer_encoder\n" +
+         stack + "  decoder:\n    type: transformer_decoder\n" + stack +
+         "  pose_head:\n    type: motion_primitives\n    num_experts: 3\n    expert:\n" + net +
+         "    gating:\n" + net;
+}
+
+double abs_sum(const std::vector<float>& v, size_t begin, size_t end) {
+  double s = 0;
+  for (size_t i = begin; i < end; ++i) s += std::fabs(v[i]);
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("joint step: balance and variance reach the gating network only, the regression everything",
+          "[moe][models]") {
+  Device& d = test_device();
+  auto root = ConfigNode::load_string(tiny_momp_yaml(), "tiny_momp.yaml");
+  BuiltModel built = build_model(root.section("model"), {9, 0, 151}, &d, 5);
+  Model& model = *built.model;
+  ParamGroup& main = built.groups->get("main");  // translation network and experts
+  ParamGroup& gating = built.groups->get("gating");
+  const size_t B = 2, S = 4, T = 5;
+  HostRng rng(19);
+  ModelBatch batch;
+  batch.src = Tensor::from_host_i32(d, {B, S}, {4, 5, 6, 3, 7, 8, 3, 1});
+  batch.src_lengths = Tensor::from_host_i32(d, {B}, {4, 3});
+  batch.trg_input = Tensor::from_host(d, {B, T, 151}, rng.uniform_vector(B * T * 151, -0.5, 0.5));
+  batch.trg_lengths = Tensor::from_host_i32(d, {B}, {5, 3});
+  LossTargets targets;
+  targets.frames = Tensor::from_host(d, {B, T, 151}, rng.uniform_vector(B * T * 151, -0.5, 0.5));
+  targets.lengths = batch.trg_lengths;
+
+  // Backward of w_A regression + w_B balance + w_V variance; returns (main, gating) gradients.
+  // A weight of 0 adds exact zeros (the blend's closure needs the frames' gradient, so no term
+  // is left out).
+  auto grads = [&](float w_reg, float w_gate) {
+    main.zero_grad();
+    gating.zero_grad();
+    Tape tape(d);
+    tape.set_training(false);
+    Outputs out = model.forward(tape, batch, model.default_run());
+    CHECK(out.has("alpha_regularised") == main.requires_grad());
+    LossTerms terms = model.losses(tape, out, targets);
+    Var total;
+    for (const auto& [name, term] : terms) {
+      Var weighted = scale(tape, term, name == "regression" ? w_reg : w_gate);
+      total = total.defined() ? add(tape, total, weighted) : weighted;
+    }
+    tape.backward(total);
+    return std::pair{main.grads().to_host(), gating.grads().to_host()};
+  };
+  size_t translation_end = 0;  // the translation network's params come before the experts'
+  for (const auto& p : main.params())
+    if (p->name.rfind("pose_head.", 0) != 0)
+      translation_end = std::max(translation_end, p->offset + shape_numel(p->shape));
+  REQUIRE(translation_end > 0);
+  for (const auto& p : main.params())
+    if (p->name.rfind("pose_head.", 0) == 0) REQUIRE(p->offset >= translation_end);
+
+  auto [main_gate, gating_gate] = grads(0.0f, 1.0f);
+  for (size_t i = 0; i < main_gate.size(); ++i) {
+    INFO("main group element " << i);
+    REQUIRE(main_gate[i] == 0.0f);  // translation network and experts: exactly nothing
+  }
+  CHECK(abs_sum(gating_gate, 0, gating_gate.size()) > 0);
+
+  auto [main_reg, gating_reg] = grads(1.0f, 0.0f);
+  CHECK(abs_sum(main_reg, 0, translation_end) > 0);
+  CHECK(abs_sum(main_reg, translation_end, main_reg.size()) > 0);
+  CHECK(abs_sum(gating_reg, 0, gating_reg.size()) > 0);
+
+  // Two passes are exact: the gating gradient of L_B + L_V equals that of a G step (translation
+  // and experts frozen, r a constant, one pass), bit for bit.
+  main.set_requires_grad(false);
+  auto [main_g, gating_g] = grads(0.0f, 1.0f);
+  main.set_requires_grad(true);
+  CHECK(gating_g == gating_gate);
 }
