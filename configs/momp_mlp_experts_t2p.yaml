@@ -3,8 +3,8 @@
 # no temporal context), a research ablation. Everything else is configs/momp_t2p.yaml.
 #   momp describe configs/momp_mlp_experts_t2p.yaml
 # data: is the rendered synth-phoenix corpus (`momp synth configs/synth_phoenix.yaml`).
-# The training: (BCD stage, loss weights, learning rates) and testing: sections come with the
-# trainer, which does not exist yet.
+#   momp train configs/momp_mlp_experts_t2p.yaml          # into runs/momp_mlp_experts_t2p
+#   momp test configs/momp_mlp_experts_t2p.yaml
 data:
   # Source side: text (Text-to-Pose) or gloss (Gloss-to-Pose). Default text.
   src: text
@@ -119,3 +119,27 @@ model:
       dropout: 0.0
       # Default false.
       positional_encoding: false
+
+training:
+  # Every key is commented in configs/momp_t2p.yaml and docs/training.md.
+  stage: {type: bcd, f_per_g: 3, eps_start: 0.5, eps_end: 0.0, gating_group: gating}
+  loss_weights: {ctc: 2, regression: 1, balance: 1, variance: 1}
+  regression: {kind: mse, mask: lengths, normalisation: frame_mean}
+  optimizer: adam
+  learning_rate: 0.001
+  group_learning_rates: {gating: 0.0001}
+  stop_group: main
+  learning_rate_min: 0.0002
+  clip_grad_norm: 5.0
+  scheduling: plateau
+  patience: 7
+  decrease_factor: 0.7
+  max_steps: 40000
+  batch_size: 32
+  random_seed: 27
+  validation_freq: 1000
+  validation_sentences: 32
+  eval_metric: dtw
+  logging_freq: 100
+  model_dir: runs/momp_mlp_experts_t2p
+  keep_last_ckpts: 3

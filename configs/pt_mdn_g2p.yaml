@@ -2,7 +2,8 @@
 # pose head in place of the linear output layer (the MDN baseline of Tables 4 and 5).
 #   momp describe configs/pt_mdn_g2p.yaml
 # data: is the rendered synth-phoenix corpus (`momp synth configs/synth_phoenix.yaml`).
-# The training: and testing: sections come with the trainer, which does not exist yet.
+#   momp train configs/pt_mdn_g2p.yaml          # into runs/pt_mdn_g2p
+#   momp test configs/pt_mdn_g2p.yaml
 data:
   # Source side: gloss (Gloss-to-Pose) or text (Text-to-Pose). Default text.
   src: gloss
@@ -86,3 +87,26 @@ model:
     num_components: 5
     # Added to each variance exp(log_var), so none falls below it. Default 1e-4.
     var_floor: 1.0e-4
+
+training:
+  # Every key is commented in configs/momp_t2p.yaml and docs/training.md.
+  # PT trains every parameter every step.
+  stage: {type: joint}
+  loss_weights: {mdn_nll: 1, regression: 1}
+  regression: {kind: mse, mask: lengths, normalisation: frame_mean}
+  optimizer: adam
+  learning_rate: 0.001
+  learning_rate_min: 0.0002
+  clip_grad_norm: 5.0
+  scheduling: plateau
+  patience: 7
+  decrease_factor: 0.7
+  max_steps: 40000
+  batch_size: 32
+  random_seed: 27
+  validation_freq: 1000
+  validation_sentences: 32
+  eval_metric: dtw
+  logging_freq: 100
+  model_dir: runs/pt_mdn_g2p
+  keep_last_ckpts: 3

@@ -20,7 +20,21 @@ add_dependencies(momp_tests momp)
 
 # One PoCL kernel cache for every build of the suite (release and sanitizer passes share it).
 set(MOMP_POCL_CACHE_DIR "${PROJECT_BINARY_DIR}/pocl-cache" CACHE PATH "POCL_CACHE_DIR for ctest")
-catch_discover_tests(momp_tests
+# Test cases tagged [slow] (the training-heavy ones) get the ctest label `slow`: the release
+# pass runs them, the sanitizer pass leaves them out (CMakePresets.json).
+catch_discover_tests(momp_tests TEST_SPEC "~[slow]"
   PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:"
   ENVIRONMENT "POCL_CACHE_DIR=${MOMP_POCL_CACHE_DIR}"
   DISCOVERY_TIMEOUT 60)
+catch_discover_tests(momp_tests TEST_SPEC "[slow]"
+  PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:" LABELS slow
+  ENVIRONMENT "POCL_CACHE_DIR=${MOMP_POCL_CACHE_DIR}"
+  DISCOVERY_TIMEOUT 60)
+
+# The quickstart's tiny variant, as CI runs it (README; experiments/quickstart.sh): renders a
+# corpus, trains, tests, and fails unless the dev DTW is at most 0.8x the mean-pose baseline's.
+add_test(NAME "quickstart --tiny"
+         COMMAND bash ${PROJECT_SOURCE_DIR}/experiments/quickstart.sh --tiny --no-install
+                 --momp $<TARGET_FILE:momp> --out ${PROJECT_BINARY_DIR}/quickstart-tiny)
+set_tests_properties("quickstart --tiny" PROPERTIES LABELS slow TIMEOUT 900
+                     ENVIRONMENT "POCL_CACHE_DIR=${MOMP_POCL_CACHE_DIR}")

@@ -12,6 +12,8 @@
 #include "experiments/data/pt_loader.hpp"
 #include "experiments/data/vocabulary.hpp"
 #include "tests/support/opcase.hpp"
+#include "experiments/train/stage.hpp"
+#include "experiments/train/training_config.hpp"
 #include "layers/model.hpp"
 #include "tests/test_device.hpp"
 #include "tests/test_support.hpp"
@@ -167,9 +169,9 @@ TEST_CASE("momp describe prints the total the formula gives for the real vocabul
   CHECK(out.find(std::to_string(expected)) != std::string::npos);
 }
 
-TEST_CASE("every shipped config with a model: section builds through build_model", "[models]") {
+TEST_CASE("every shipped config with a model: section builds through build_model, its training: fits", "[models]") {
   namespace fs = std::filesystem;
-  size_t built_models = 0;
+  size_t built_models = 0, trained = 0;
   for (const auto& entry : fs::directory_iterator(std::string(MOMP_SOURCE_DIR) + "/configs")) {
     if (entry.path().extension() != ".yaml") continue;
     INFO(entry.path().string());
@@ -178,6 +180,20 @@ TEST_CASE("every shipped config with a model: section builds through build_model
     BuiltModel b = build_model(root.section("model"), {2892, 1089, 151});
     CHECK(b.model->param_count() == b.groups->count());
     ++built_models;
+    // Its training: section reads, names groups the model has and a stage that fits it.
+    if (!root.has("training")) continue;
+    TrainingConfig t = TrainingConfig::from_config(root);
+    std::vector<std::string> groups;
+    for (const auto& g : b.groups->all()) groups.push_back(g->name());
+    for (const auto& kv : t.group_learning_rates) CHECK(b.groups->find(kv.first));
+    CHECK(b.groups->find(t.stop_group));
+    StageContext ctx;
+    ctx.max_steps = t.max_steps;
+    ctx.default_run = b.model->default_run();
+    ctx.groups = groups;
+    CHECK(build_stage(t.stage, ctx));
+    ++trained;
   }
   CHECK(built_models >= 7);
+  CHECK(trained >= 8);
 }

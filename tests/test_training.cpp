@@ -278,6 +278,16 @@ TEST_CASE("training: a G step gives the translation network and the experts no g
   for (size_t i = 0; i < f.terms.size(); ++i) CHECK(f.in_objective[i] == (f.terms[i].first != "ctc"));
 }
 
+TEST_CASE("training: in a joint step the balance and variance terms reach the gating network only",
+          "[training]") {
+  Bench b(kMompModel, "  loss_weights: {ctc: 0, regression: 0}\n  max_steps: 2\n");
+  StepPlan joint;
+  joint.phase = "joint";
+  b.step(joint);
+  CHECK(b.grad_sq("main") == 0.0);  // translation, experts and the CTC head: exactly zero
+  CHECK(b.grad_sq("gating") > 0.0);
+}
+
 TEST_CASE("training: unknown loss-weight names and missing keys are errors naming the key", "[training]") {
   Bench b(kPtModel, "  loss_weights: {regresion: 1}\n  max_steps: 2\n");
   Tape tape(test_device());
@@ -295,7 +305,7 @@ TEST_CASE("training: unknown loss-weight names and missing keys are errors namin
       Catch::Contains("patiense"));
 }
 
-TEST_CASE("training: resume after stopping mid-cycle gives the bits of a straight run", "[training]") {
+TEST_CASE("training: resume after stopping mid-cycle gives the bits of a straight run", "[training][slow]") {
   // 24 sequences at batch 8: 3 batches an epoch, so the noise statistics come in at step 3;
   // stopping after step 7 (epoch 2, the third F step of the second cycle comes next) and
   // resuming must reproduce every parameter and moment of the straight 12 steps.
@@ -411,7 +421,8 @@ TEST_CASE("training: a NaN stops training naming the step and the term, the good
     CHECK(std::all_of(values.begin(), values.end(), [](float v) { return std::isfinite(v); }));
 }
 
-TEST_CASE("training: PT and PT + MDN learn with the joint stage through the same trainer", "[training]") {
+TEST_CASE("training: PT and PT + MDN learn with the joint stage through the same trainer",
+          "[training][slow]") {
   for (const char* model : {kPtModel, kPtMdnModel}) {
     TempDir dir("pt");
     TrainResult r = train(tiny_config(dir / "run", model,
@@ -424,8 +435,12 @@ TEST_CASE("training: PT and PT + MDN learn with the joint stage through the same
     REQUIRE(lines.size() == 2);
     INFO(lines[0].dump() << "\n" << lines[1].dump());
     CHECK(std::isfinite(lines[1].at("dtw").get<double>()));
-    // The training loss of steps 28-30 is below that of steps 13-15.
-    CHECK(lines[1].at("train").at("regression").get<double>() <
-          lines[0].at("train").at("regression").get<double>());
+    // The training objective of steps 28-30 is below that of steps 13-15.
+    auto objective = [](const nlohmann::json& line) {
+      double sum = 0;
+      for (const auto& kv : line.at("train").items()) sum += kv.value().get<double>();
+      return sum;
+    };
+    CHECK(objective(lines[1]) < objective(lines[0]));
   }
 }
