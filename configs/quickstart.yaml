@@ -39,5 +39,5 @@ training:
   batch_size: 32
   validation_freq: 500
   validation_sentences: 64
-  logging_freq: 50
+  logging_freq: 100
   model_dir: runs/quickstart/run

@@ -45,7 +45,16 @@ namespace {
 // ---- signals: SIGINT / SIGTERM ask the loop to save and stop after the current step ----
 
 volatile std::sig_atomic_t g_signal = 0;
-extern "C" void on_stop_signal(int sig) { g_signal = sig; }
+extern "C" void on_stop_signal(int sig) {
+  if (g_signal != 0) {  // a second signal: stop now, without the checkpoint
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+    return;
+  }
+  g_signal = sig;
+  const char msg[] = "\nmomp train: stopping after this step with a checkpoint (again to quit at once)\n";
+  (void)!write(STDERR_FILENO, msg, sizeof msg - 1);
+}
 
 struct SignalScope {
   struct sigaction old_int {
@@ -328,6 +337,13 @@ Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& opt
                    short_number(s.adam->lr(g->name())) + ")";
   s.say(groups_line);
   s.say("stage: " + s.stage->describe());
+  // Throughput is measured over whole cycles (F, F, F, G): the logging window is rounded up.
+  const uint64_t cycle = s.stage->cycle();
+  if (s.cfg.logging_freq % cycle != 0) {
+    s.cfg.logging_freq = (s.cfg.logging_freq / cycle + 1) * cycle;
+    s.say("logging every " + std::to_string(s.cfg.logging_freq) + " steps (whole " + std::to_string(cycle) +
+          "-step cycles)");
+  }
   std::vector<std::string> keys;
   flatten(YAML::Load(s.config_text), "", keys);
   for (const auto& k : keys) s.say("  " + k);
