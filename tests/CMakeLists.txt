@@ -9,6 +9,13 @@ file(GENERATE OUTPUT ${PROJECT_BINARY_DIR}/generated/test_paths.cpp
      INPUT ${PROJECT_BINARY_DIR}/generated/test_paths.cpp.in)
 
 file(GLOB MOMP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+# ctest splits a discovered name at ';' into two tests that match nothing and pass: refuse one.
+foreach(src ${MOMP_TEST_SOURCES})
+  file(STRINGS ${src} bad REGEX "TEST_CASE\\(\"[^\"]*;")
+  if(bad)
+    message(FATAL_ERROR "${src}: a TEST_CASE name holds ';', which ctest splits into tests that never run: ${bad}")
+  endif()
+endforeach()
 add_executable(momp_tests ${MOMP_TEST_SOURCES} ${PROJECT_BINARY_DIR}/generated/test_paths.cpp)
 target_link_libraries(momp_tests PRIVATE momp_app momp_bench momp_testing momp_train momp_eval momp_data
                       momp_layers momp_core Catch2::Catch2)

@@ -12,7 +12,7 @@ using namespace momp::test;
 
 MOMP_OPCASE_TEST("embedding")
 
-TEST_CASE("embedding gradient matches finite differences; the padding row gets none", "[embedding][grad]") {
+TEST_CASE("embedding gradient matches finite differences, the padding row gets none", "[embedding][grad]") {
   Device& d = test_device();
   const size_t vocab = 9, dim = 11;
   const int pad = 1;

@@ -632,7 +632,7 @@ TEST_CASE("KV-cached steps equal full-prefix recomputation", "[moe]") {
   }
 }
 
-TEST_CASE("masked experts get alpha 0 and are never chosen; options are validated", "[moe]") {
+TEST_CASE("masked experts get alpha 0 and are never chosen, options are validated", "[moe]") {
   Device& d = test_device();
   const size_t K = 4, B = 2, T = 5, dr = 6, F = 3;
   Mixture m(mixture_yaml(K, dr, 8, 1, 2, 8), F, 71);

@@ -173,7 +173,7 @@ TEST_CASE("a frozen group is not stepped, keeps its count, and is left out of th
   CHECK(o.device_norm == Approx(o.host_norm).epsilon(1e-5));
 }
 
-TEST_CASE("Adam without clipping matches the reference; tracking the norm is optional", "[optim]") {
+TEST_CASE("Adam without clipping matches the reference, tracking the norm is optional", "[optim]") {
   Scenario sc;
   sc.cfg.track_grad_norm = true;
   sc.active = all_active(3);

@@ -367,7 +367,7 @@ TEST_CASE("training: the run directory is refused without --resume or --overwrit
   CHECK(fs::exists(dir / "foreign/notes.txt"));
 }
 
-TEST_CASE("training: SIGINT saves a checkpoint and stops; the run resumes from it", "[training]") {
+TEST_CASE("training: SIGINT saves a checkpoint and stops, and the run resumes from it", "[training]") {
   TempDir dir("sigint");
   const std::string t = "  max_steps: 6\n  validation_freq: 100\n";
   ::setenv("MOMP_FAULT_SIGNAL_AT", "4", 1);
