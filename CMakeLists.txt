@@ -62,7 +62,7 @@ momp_library(train DIR experiments/train OBJECT USES eval data layers core)
 # benchmarks link it (OBJECT: op-case families self-register).
 momp_library(testing DIR tests/support OBJECT USES layers core)
 # bench: kernel and decoding benchmarks (functions; the `momp bench` command is in app).
-momp_library(bench DIR experiments/bench USES testing eval data layers core)
+momp_library(bench DIR experiments/bench USES testing train eval data layers core)
 # app: the `momp` subcommands, the only code that opens the process-wide device.
 momp_library(app DIR experiments/app OBJECT EXCLUDE main.cpp USES bench train eval data layers core)
 target_link_libraries(momp_app PUBLIC CLI11::CLI11)

@@ -11,6 +11,21 @@
 
 namespace momp {
 
+DeviceCounters counters_since(const DeviceCounters& now, const DeviceCounters& before) {
+  DeviceCounters d;
+  d.launches = now.launches - before.launches;
+  d.host_syncs = now.host_syncs - before.host_syncs;
+  d.copies_to_device = now.copies_to_device - before.copies_to_device;
+  d.copies_to_host = now.copies_to_host - before.copies_to_host;
+  d.bytes_to_device = now.bytes_to_device - before.bytes_to_device;
+  d.bytes_to_host = now.bytes_to_host - before.bytes_to_host;
+  d.buffer_allocations = now.buffer_allocations - before.buffer_allocations;
+  d.pool_reuses = now.pool_reuses - before.pool_reuses;
+  d.program_builds = now.program_builds - before.program_builds;
+  d.program_cache_hits = now.program_cache_hits - before.program_cache_hits;
+  return d;
+}
+
 // A list of cases, not code to reflow (clang-format 14 does not settle on one layout for it).
 // clang-format off
 const char* cl_error_name(cl_int code) {

@@ -65,6 +65,9 @@ struct DeviceCounters {
   uint64_t program_builds = 0, program_cache_hits = 0;
 };
 
+/// The counts between two readings of Device::counters() (now minus before, field by field).
+DeviceCounters counters_since(const DeviceCounters& now, const DeviceCounters& before);
+
 class Device;
 
 /// Device memory owned by a shared_ptr; returns itself to the device's pool when released.

@@ -112,12 +112,44 @@ TEST_CASE("momp bench decode times the cached and full-prefix step models of a c
     // The cache runs the encoder once in begin(); the prefix model re-runs the whole model.
     CHECK(lines[0]["launches"].get<uint64_t>() < lines[1]["launches"].get<uint64_t>());
   }
-  // Options of another mode and the missing train benchmark are errors, not silent no-ops.
+  // Options of another mode are errors, not silent no-ops.
   CHECK(run_command(bench + " --filter gemm 2>&1").status == 2);
   CHECK(run_command(quoted(MOMP_BINARY) + " bench kernels --batch 2 2>&1").status == 2);
-  CHECK(run_command(quoted(MOMP_BINARY) + " bench train 2>&1").status == 2);
+  CHECK(run_command(quoted(MOMP_BINARY) + " bench train --timing gt 2>&1").status == 2);
   const momp::test::RunResult bad = run_command(bench + " --set model.type=linear 2>&1");
   CHECK(bad.status > 0);  // a ConfigError, not a crash
   std::error_code ec;
   fs::remove_all(dir, ec);
+}
+
+TEST_CASE("momp bench train times whole bcd cycles of a config's training step", "[train][cli]") {
+  namespace fs = std::filesystem;
+  using momp::test::quoted;
+  using momp::test::run_command;
+  const fs::path dir = fs::temp_directory_path() / ("momp_bench_train_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string config = (dir / "tiny_momp.yaml").string(), json = (dir / "bench.json").string();
+  std::ofstream(config) << tiny_momp_yaml("blend")
+                        << "training: {stage: {type: bcd, f_per_g: 3}, max_steps: 8, model_dir: unused}\n";
+  const momp::test::RunResult r = run_command(
+      quoted(MOMP_BINARY) + " bench train --config " + quoted(config) +
+      " --batch 2 --frames 7 --src-tokens 4 --gloss-tokens 2 --src-vocab 11 --gloss-vocab 7 --quick --json " +
+      quoted(json) + " 2>&1");
+  INFO(r.output);
+  REQUIRE(r.status == 0);
+  std::ifstream in(json);
+  std::string line;
+  REQUIRE(std::getline(in, line));
+  const nlohmann::json j = nlohmann::json::parse(line);
+  CHECK(j["bench"] == "train");
+  CHECK(j["stage"] == "bcd");
+  CHECK(j["ms_per_phase"].contains("F"));
+  CHECK(j["ms_per_phase"].contains("G"));
+  CHECK(j["host_syncs_per_step"] == 0.0);  // a step reads nothing back
+  CHECK(j["launches_per_step"].get<double>() > 0.0);
+  // CTC needs frames >= 2 glosses + 1: refused with a message, not a NaN.
+  CHECK(run_command(quoted(MOMP_BINARY) + " bench train --config " + quoted(config) +
+                    " --frames 4 --gloss-tokens 2 2>&1")
+            .status > 0);
+  fs::remove_all(dir);
 }

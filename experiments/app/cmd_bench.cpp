@@ -7,6 +7,7 @@
 #include "experiments/app/command.hpp"
 #include "experiments/bench/bench_decode.hpp"
 #include "experiments/bench/bench_kernels.hpp"
+#include "experiments/bench/bench_train.hpp"
 
 namespace momp {
 namespace {
@@ -35,54 +36,88 @@ std::function<int()> setup_bench(CLI::App& sub) {
   CLI::Option* filter =
       sub.add_option("--filter", o->filters,
                      "kernels: run only cases whose 'family(params)' contains this text (repeatable)");
-  // decode only.
-  std::string default_configs;
+  // decode and train: the models and the batch shape.
+  auto tr = std::make_shared<TrainBenchOptions>();
+  std::string decode_configs, train_configs;
   for (const std::string& c : kDefaultDecodeConfigs)
-    default_configs += (default_configs.empty() ? "" : ", ") + c;
-  std::vector<CLI::Option*> decode_only = {
-      sub.add_option("--config", dec->configs,
-                     "decode: experiment YAML (repeatable; default " + default_configs + ")"),
-      sub.add_option("--set", dec->sets, "decode: override a key in each config (value parsed as YAML)"),
-      sub.add_option("--batch", dec->batch, "decode: sentences decoded together")->capture_default_str(),
-      sub.add_option("--frames", dec->frames, "decode: steps per sentence")->capture_default_str(),
-      sub.add_option("--src-tokens", dec->src_tokens, "decode: source tokens per sentence")
+    decode_configs += (decode_configs.empty() ? "" : ", ") + c;
+  for (const std::string& c : kDefaultTrainConfigs) train_configs += (train_configs.empty() ? "" : ", ") + c;
+  auto shape = std::make_shared<DecodeBenchOptions>();  // what the user gave; copied into dec / tr
+  std::vector<CLI::Option*> model_options = {
+      sub.add_option("--config", shape->configs,
+                     "decode, train: experiment YAML (repeatable; decode default " + decode_configs +
+                         "; train default " + train_configs + ")"),
+      sub.add_option("--set", shape->sets,
+                     "decode, train: override a key in each config (value parsed as YAML)"),
+      sub.add_option("--batch", shape->batch,
+                     "decode, train: sentences per batch (default decode 8, train 32)"),
+      sub.add_option("--frames", shape->frames,
+                     "decode: steps per sentence; train: frames per sentence (default 120 / 100)"),
+      sub.add_option("--src-tokens", shape->src_tokens, "decode, train: source tokens per sentence")
           ->capture_default_str(),
-      sub.add_option("--src-vocab", dec->src_vocab, "decode: source vocabulary size")->capture_default_str(),
-      sub.add_option("--gloss-vocab", dec->gloss_vocab, "decode: CTC vocabulary size")->capture_default_str(),
+      sub.add_option("--src-vocab", shape->src_vocab, "decode, train: source vocabulary size")
+          ->capture_default_str(),
+      sub.add_option("--gloss-vocab", shape->gloss_vocab, "decode, train: CTC vocabulary size")
+          ->capture_default_str()};
+  std::vector<CLI::Option*> decode_only = {
       sub.add_option("--timing", dec->timing, "decode: gt | free")
           ->check(CLI::IsMember({"gt", "free"}))
           ->capture_default_str(),
       sub.add_flag("--prefix", dec->prefix,
                    "decode: also time the full-prefix recomputation (PT's search.py)")};
-  return [o, dec, filter, decode_only] {
+  std::vector<CLI::Option*> train_only = {
+      sub.add_option("--gloss-tokens", tr->gloss_tokens, "train: CTC targets per sentence")
+          ->capture_default_str(),
+      sub.add_option("--torch-python", tr->torch_python,
+                     "train: a python with torch (e.g. a venv with the PyPI wheel): time the PyTorch peer "
+                     "beside momp and print `vs torch R`")};
+  return [o, dec, tr, shape, filter, model_options, decode_only, train_only] {
     const auto misuse = [&](const CLI::Option* opt) {
       std::fprintf(stderr, "momp bench %s: %s applies to another mode (see momp bench --help)\n",
                    o->mode.c_str(), opt->get_name().c_str());
       return 2;
     };
     if (o->mode != "kernels" && filter->count()) return misuse(filter);
-    if (o->mode != "decode")
-      for (const CLI::Option* opt : decode_only)
-        if (opt->count()) return misuse(opt);
+    for (const CLI::Option* opt : model_options)
+      if (o->mode == "kernels" && opt->count()) return misuse(opt);
+    for (const CLI::Option* opt : decode_only)
+      if (o->mode != "decode" && opt->count()) return misuse(opt);
+    for (const CLI::Option* opt : train_only)
+      if (o->mode != "train" && opt->count()) return misuse(opt);
     if (o->mode == "kernels")
       return run_kernel_bench(KernelBenchOptions{o->filters, o->run, o->json_path}, cli_device);
+    // The shared shape options: given ones override each mode's own defaults.
+    auto given = [&](size_t i) { return model_options[i]->count() > 0; };
     if (o->mode == "decode") {
+      dec->configs = shape->configs;
+      dec->sets = shape->sets;
+      if (given(2)) dec->batch = shape->batch;
+      if (given(3)) dec->frames = shape->frames;
+      dec->src_tokens = shape->src_tokens;
+      dec->src_vocab = shape->src_vocab;
+      dec->gloss_vocab = shape->gloss_vocab;
       dec->run = o->run;
       dec->json_path = o->json_path;
       return run_decode_bench(*dec, cli_device);
     }
-    std::fprintf(stderr,
-                 "momp bench train: not implemented yet: the training-step benchmark comes with the "
-                 "trainer; `momp bench kernels` and `momp bench decode` exist\n");
-    return 2;
+    tr->configs = shape->configs;
+    tr->sets = shape->sets;
+    if (given(2)) tr->batch = shape->batch;
+    if (given(3)) tr->frames = shape->frames;
+    tr->src_tokens = shape->src_tokens;
+    tr->src_vocab = shape->src_vocab;
+    tr->gloss_vocab = shape->gloss_vocab;
+    tr->run = o->run;
+    tr->json_path = o->json_path;
+    return run_train_bench(*tr, cli_device);
   };
 }
 
 MOMP_REGISTER(Command, "bench",
-              Command{
-                  70,
-                  "Benchmarks: kernels (op cases vs peaks and peers), decode (greedy decoding); train later",
-                  setup_bench});
+              Command{70,
+                      "Benchmarks: kernels (op cases vs peaks and peers), decode (greedy decoding), train (a "
+                      "training step)",
+                      setup_bench});
 
 }  // namespace
 }  // namespace momp

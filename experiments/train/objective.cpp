@@ -50,4 +50,20 @@ StepForward forward_objective(Tape& tape, Model& model, const StepPlan& plan, co
   return f;
 }
 
+StepForward run_train_step(Tape& tape, Model& model, ParamGroups& groups, Adam& adam, NonFiniteFlag& flag,
+                           const StepPlan& plan, const DeviceBatch& batch, const TrainingConfig& config,
+                           uint64_t step, const std::function<void(Tape&, StepForward&)>& before_backward) {
+  const std::vector<bool> active = apply_plan(groups, plan);
+  tape.set_training(true);
+  tape.set_recording(true);
+  tape.set_rng(config.random_seed, step);
+  StepForward f = forward_objective(tape, model, plan, batch, config);
+  if (before_backward) before_backward(tape, f);
+  tape.backward(f.total);
+  adam.step(active);
+  flag.check((int64_t)step, f.total.value(), &adam.grad_norm());
+  adam.zero_grad();
+  return f;
+}
+
 }  // namespace momp

@@ -2,6 +2,7 @@
 // weighted by `training.loss_weights`, summed over the terms the stage's plan keeps. Split from
 // the trainer so tests can run single planned steps and look at the gradients.
 #pragma once
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -33,5 +34,15 @@ struct StepForward {
 /// caller's.
 StepForward forward_objective(Tape& tape, Model& model, const StepPlan& plan, const DeviceBatch& batch,
                               const TrainingConfig& config);
+
+/// One training step's device work, as the trainer runs it (docs/training.md, The loop): the
+/// plan applied to the groups, the tape in training mode with the RNG at (random_seed, step), the
+/// forward and objective, `before_backward` (the trainer's noise statistics and fault
+/// injection; may change the objective), backward, Adam over the active groups, the NaN flag
+/// on the objective and the gradient norm, every gradient zeroed. Enqueues only, never waits.
+StepForward run_train_step(Tape& tape, Model& model, ParamGroups& groups, Adam& adam, NonFiniteFlag& flag,
+                           const StepPlan& plan, const DeviceBatch& batch, const TrainingConfig& config,
+                           uint64_t step,
+                           const std::function<void(Tape&, StepForward&)>& before_backward = {});
 
 }  // namespace momp

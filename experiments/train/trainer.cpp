@@ -240,6 +240,8 @@ Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& opt
   s.data.make_absolute();
   YAML::Node resolved = YAML::Clone(root.yaml());
   for (const char* split : {"train", "dev", "test"}) resolved["data"][split] = s.data.prefix(split);
+  if (!s.data.src_vocab.empty()) resolved["data"]["src_vocab"] = s.data.src_vocab;
+  if (!s.data.gloss_vocab.empty()) resolved["data"]["gloss_vocab"] = s.data.gloss_vocab;
   YAML::Emitter emitter;
   emitter << resolved;
   s.config_text = std::string(emitter.c_str()) + "\n";
@@ -616,39 +618,33 @@ TrainResult Trainer::run() {
       s.have_noise_stds = true;
     }
     const StepPlan plan = s.stage->plan(s.step);
-    const std::vector<bool> active = apply_plan(groups, plan);
     DeviceBatch batch = upload_batch(d, s.train_enc, s.epoch_batches[index]);
     if (s.noise_on && s.have_noise_stds) batch.model.noise_stds = s.noise_stds;
     Tape tape(d);
-    tape.set_training(true);
-    tape.set_rng(s.cfg.random_seed, s.step);
-    StepForward f = forward_objective(tape, model, plan, batch, s.cfg);
-    if (s.term_names.empty()) {
-      check_loss_weights(s.cfg, f.terms);
-      for (const auto& t : f.terms) s.term_names.push_back(t.first);
-      s.term_sums = Tensor::zeros(d, {s.term_names.size()});
-      s.term_counts.assign(s.term_names.size(), 0);
-    }
-    Var total = f.total;
-    if (s.fault.on && s.fault.step == s.step) {
-      for (size_t i = 0; i < f.terms.size(); ++i)
-        if (f.terms[i].first == s.fault.term) {
-          Var nan_term = scale(tape, f.terms[i].second, std::numeric_limits<float>::quiet_NaN());
-          f.terms[i].second = nan_term;
-          total = add(tape, total, nan_term);
-        }
-    }
-    if (s.noise_on) accumulate_feature_std(f.out.get("frames").value(), batch.targets.frames, s.noise_acc);
-    tape.backward(total);
-    s.adam->step(active);
-    s.nonfinite->check((int64_t)s.step, total.value(), &s.adam->grad_norm());
+    StepForward f = run_train_step(
+        tape, model, groups, *s.adam, *s.nonfinite, plan, batch, s.cfg, s.step,
+        [&](Tape& t, StepForward& sf) {
+          if (s.term_names.empty()) {
+            check_loss_weights(s.cfg, sf.terms);
+            for (const auto& term : sf.terms) s.term_names.push_back(term.first);
+            s.term_sums = Tensor::zeros(d, {s.term_names.size()});
+            s.term_counts.assign(s.term_names.size(), 0);
+          }
+          if (s.fault.on && s.fault.step == s.step)
+            for (auto& term : sf.terms)
+              if (term.first == s.fault.term) {
+                term.second = scale(t, term.second, std::numeric_limits<float>::quiet_NaN());
+                sf.total = add(t, sf.total, term.second);
+              }
+          if (s.noise_on)
+            accumulate_feature_std(sf.out.get("frames").value(), batch.targets.frames, s.noise_acc);
+        });
     for (size_t i = 0; i < f.terms.size(); ++i)
       if (f.in_objective[i]) {
         Tensor slot(s.term_sums.storage(), s.term_sums.offset() + i, f.terms[i].second.shape(), DType::f32);
         axpby(1.0f, f.terms[i].second.value(), 1.0f, slot);
         ++s.term_counts[i];
       }
-    s.adam->zero_grad();
     ++s.step;
     ++s.window_steps;
     s.window_frames += batch.frames;

@@ -1248,6 +1248,127 @@ def cmd_names(args):
     return 0
 
 
+
+# ---------------------------------------------------------------------------------------------
+# bench-train: the training step `momp bench train` compares against (experiments/bench/
+# bench_train.cpp): this model in float32, the config's stage step by step (joint, or the
+# F, F, F, G cycle of bcd), torch.optim.Adam per group, clip_grad_norm_ over the parameters
+# that train, on a random batch of the same shape. Prints one JSON line.
+
+def apply_set(cfg, assignment):
+    key, _, value = assignment.partition("=")
+    node = cfg
+    parts = key.split(".")
+    for k in parts[:-1]:
+        node = node.setdefault(k, {})
+    node[parts[-1]] = yaml.safe_load(value)
+
+
+def cmd_bench_train(args):
+    import time
+    with open(args.config) as f:
+        cfg = yaml.safe_load(f)
+    for s in args.set:
+        apply_set(cfg, s)
+    torch.manual_seed(0)
+    model = build_model(cfg, args.src_vocab, args.gloss_vocab).float().train()
+    tr = cfg.get("training") or {}
+    stage = tr.get("stage") or {"type": "joint"}
+    weights = tr.get("loss_weights") or {}
+    mixture = isinstance(model.pose_head, MotionPrimitivesHead)
+    gating = list(model.pose_head.gating.parameters()) if mixture else []
+    gating_ids = {id(p) for p in gating}
+    main = [p for p in model.parameters() if id(p) not in gating_ids]
+    lrs = tr.get("group_learning_rates") or {}
+    groups = [{"params": main, "lr": float(tr.get("learning_rate", 1e-3))}]
+    if gating:
+        groups.append({"params": gating, "lr": float(lrs.get("gating", tr.get("learning_rate", 1e-3)))})
+    betas = tuple(tr.get("adam_betas", (0.9, 0.999)))
+    opt = torch.optim.Adam(groups, betas=betas, eps=float(tr.get("adam_eps", 1e-8)))
+    clip = float(tr.get("clip_grad_norm", 5.0))
+
+    B, T, S, L = args.batch, args.frames, args.src_tokens, args.gloss_tokens
+    g = torch.Generator().manual_seed(11)
+    src = torch.randint(4, args.src_vocab, (B, S), generator=g)
+    src[:, -1] = 3
+    src_lengths = torch.full((B,), S, dtype=torch.long)
+    trg_input = torch.rand(B, T, FRAME_SIZE, generator=g) - 0.5
+    target = torch.rand(B, T, FRAME_SIZE, generator=g) - 0.5
+    trg_input[..., -1] = torch.arange(T) / T
+    target[..., -1] = (torch.arange(T) + 1) / T
+    trg_lengths = torch.full((B,), T, dtype=torch.long)
+    batch = {"trg_lengths": trg_lengths, "gloss": torch.randint(3, max(args.gloss_vocab, 4), (B, L), generator=g),
+             "gloss_lengths": torch.full((B,), L, dtype=torch.long), "gloss_blank": 0}
+    noise = bool(cfg["model"].get("gaussian_noise", False))
+    noise_rate = float(cfg["model"].get("noise_rate", 5.0))
+    stds = torch.full((FRAME_SIZE,), 0.01)
+
+    f_per_g = int(stage.get("f_per_g", 3))
+    cycle = ["F"] * f_per_g + ["G"] if stage.get("type") in ("bcd", "em") else ["joint"]
+    eps = float(stage.get("eps_start", 0.5))
+    skipped = {"F": set(stage.get("gating_terms", ["balance", "variance"])),
+               "G": set(stage.get("translation_terms", ["ctc"])), "joint": set()}
+
+    def step(phase):
+        opt.zero_grad(set_to_none=True)
+        train_main, train_gating = phase != "G", phase != "F"
+        for p in main:
+            p.requires_grad_(train_main)
+        for p in gating:
+            p.requires_grad_(train_gating)
+        x = trg_input
+        if noise:  # PT's augmentation as from the second epoch (counter untouched)
+            z = torch.randn_like(x) * stds
+            z[..., -1] = 0
+            x = x + noise_rate * z
+        memory = model.encode(src, src_lengths)
+        r = model.decode(x, trg_lengths, memory, src_lengths)
+        if phase == "F" and stage.get("type") == "bcd":
+            head = model.pose_head
+            ye = torch.stack([e(r, trg_lengths) for e in head.experts], dim=2)  # [B, T, K, F]
+            with torch.no_grad():
+                alpha = head.gate(r, trg_lengths)
+                w = (1 - eps) * alpha + eps / alpha.shape[-1]
+                choice = torch.multinomial(w.reshape(-1, w.shape[-1]), 1).reshape(B, T)
+            frames = ye.gather(2, choice[..., None, None].expand(-1, -1, 1, ye.shape[-1])).squeeze(2)
+            out = {"frames": frames, "alpha": alpha}
+            terms = {"regression": reg_loss_pt(frames, target)}
+        else:
+            out = {"r": r, **model.pose_head(r, trg_lengths)}
+            terms = model.pose_head.losses(out, target, trg_lengths)
+        if model.aux_head is not None and train_main:
+            out.update(model.aux_head.outputs(r))
+            terms.update(model.aux_head.losses(out, batch))
+        total = sum(float(weights.get(k, 1.0)) * v for k, v in terms.items() if k not in skipped[phase])
+        total.backward()
+        active = [p for p in model.parameters() if p.requires_grad]
+        if clip > 0:
+            torch.nn.utils.clip_grad_norm_(active, clip)
+        opt.step()
+        return float(total.detach())
+
+    def run_cycle():
+        t0 = time.perf_counter()
+        for phase in cycle:
+            step(phase)
+        return (time.perf_counter() - t0) * 1000.0
+
+    first = run_cycle()
+    for _ in range(args.warmup):
+        run_cycle()
+    runs, start = [], time.perf_counter()
+    while len(runs) < args.min_runs or time.perf_counter() - start < args.min_time:
+        runs.append(run_cycle())
+    runs.sort()
+    median = runs[len(runs) // 2]
+    import json
+    print(json.dumps({"peer": "momp_torch.py", "torch": torch.__version__, "threads": torch.get_num_threads(),
+                      "blas": torch.__config__.show().split("BLAS_INFO=")[-1].split(",")[0]
+                      if "BLAS_INFO=" in torch.__config__.show() else "?",
+                      "stage": stage.get("type", "joint"), "runs": len(runs), "first_ms": first,
+                      "ms_per_step": median / len(cycle), "frames_per_s": 1000.0 * B * T / (median / len(cycle))}))
+    return 0
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -1268,11 +1389,24 @@ def main(argv=None):
     n.add_argument("--src-vocab", type=int, required=True)
     n.add_argument("--gloss-vocab", type=int, default=0)
     n.add_argument("--threads", type=int, default=1)
+    b = sub.add_parser("bench-train", help="time the config's training step (momp bench train's peer)")
+    b.add_argument("--config", required=True)
+    b.add_argument("--set", action="append", default=[], help="key=value, value parsed as YAML")
+    b.add_argument("--src-vocab", type=int, default=2892)
+    b.add_argument("--gloss-vocab", type=int, default=1089)
+    b.add_argument("--batch", type=int, default=32)
+    b.add_argument("--frames", type=int, default=100)
+    b.add_argument("--src-tokens", type=int, default=20)
+    b.add_argument("--gloss-tokens", type=int, default=10)
+    b.add_argument("--warmup", type=int, default=2)
+    b.add_argument("--min-runs", type=int, default=5)
+    b.add_argument("--min-time", type=float, default=0.5)
+    b.add_argument("--threads", type=int, default=1)
     args = ap.parse_args(argv)
     # One thread by default: the check's many small ops run 20x slower with two spinning
     # OpenMP threads on a loaded 2-core machine (measured), and the big ones barely gain.
     torch.set_num_threads(args.threads)
-    return cmd_check(args) if args.cmd == "check" else cmd_names(args)
+    return {"check": cmd_check, "names": cmd_names, "bench-train": cmd_bench_train}[args.cmd](args)
 
 
 if __name__ == "__main__":
