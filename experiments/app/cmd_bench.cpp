@@ -86,29 +86,25 @@ std::function<int()> setup_bench(CLI::App& sub) {
       if (o->mode != "train" && opt->count()) return misuse(opt);
     if (o->mode == "kernels")
       return run_kernel_bench(KernelBenchOptions{o->filters, o->run, o->json_path}, cli_device);
-    // The shared shape options: given ones override each mode's own defaults.
+    // The shared shape options (both option structs name them alike): given ones override each
+    // mode's own defaults.
     auto given = [&](size_t i) { return model_options[i]->count() > 0; };
+    auto fill = [&](auto& m) {
+      m.configs = shape->configs;
+      m.sets = shape->sets;
+      if (given(2)) m.batch = shape->batch;
+      if (given(3)) m.frames = shape->frames;
+      m.src_tokens = shape->src_tokens;
+      m.src_vocab = shape->src_vocab;
+      m.gloss_vocab = shape->gloss_vocab;
+      m.run = o->run;
+      m.json_path = o->json_path;
+    };
     if (o->mode == "decode") {
-      dec->configs = shape->configs;
-      dec->sets = shape->sets;
-      if (given(2)) dec->batch = shape->batch;
-      if (given(3)) dec->frames = shape->frames;
-      dec->src_tokens = shape->src_tokens;
-      dec->src_vocab = shape->src_vocab;
-      dec->gloss_vocab = shape->gloss_vocab;
-      dec->run = o->run;
-      dec->json_path = o->json_path;
+      fill(*dec);
       return run_decode_bench(*dec, cli_device);
     }
-    tr->configs = shape->configs;
-    tr->sets = shape->sets;
-    if (given(2)) tr->batch = shape->batch;
-    if (given(3)) tr->frames = shape->frames;
-    tr->src_tokens = shape->src_tokens;
-    tr->src_vocab = shape->src_vocab;
-    tr->gloss_vocab = shape->gloss_vocab;
-    tr->run = o->run;
-    tr->json_path = o->json_path;
+    fill(*tr);
     return run_train_bench(*tr, cli_device);
   };
 }
