@@ -295,7 +295,8 @@ TEST_CASE("training: unknown loss-weight names and missing keys are errors namin
   joint.phase = "joint";
   StepForward f = forward_objective(tape, *b.built.model, joint, b.batch, b.cfg);
   CHECK_THROWS_WITH(check_loss_weights(b.cfg, f.terms),
-                    Catch::Contains("'regresion'") && Catch::Contains("regression"));
+                    Catch::Contains("tiny.yaml:") && Catch::Contains("training.loss_weights.regresion") &&
+                        Catch::Contains("its terms: regression"));
   CHECK_THROWS_WITH(
       TrainingConfig::from_node(ConfigNode::load_string("t: {model_dir: x}", "t.yaml").section("t")),
       Catch::Contains("t.yaml") && Catch::Contains("max_steps"));

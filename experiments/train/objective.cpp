@@ -26,8 +26,8 @@ void check_loss_weights(const TrainingConfig& config, const LossTerms& terms) {
     }
     (void)weight;
     if (!found)
-      throw ConfigError("training.loss_weights: '" + name +
-                        "' is no loss term of this model (its terms: " + produced + ")");
+      config.loss_weights_node.fail(name,
+                                    "no loss term of this model has this name (its terms: " + produced + ")");
   }
 }
 

@@ -55,6 +55,7 @@ TrainingConfig TrainingConfig::from_node(const ConfigNode& t) {
     c.stage_type = c.stage.require<std::string>("type");
   }
   c.loss_weights = number_map(t, "loss_weights", false);
+  c.loss_weights_node = t.child("loss_weights");
 
   ConfigNode reg = t.child("regression");
   if (reg.defined()) {

@@ -19,6 +19,7 @@ struct TrainingConfig {
   /// Weight of each loss term by name (docs/layers.md, Loss terms); terms not listed weigh 1,
   /// a listed name no part of the model produces is an error (a typo never goes unnoticed).
   std::map<std::string, double> loss_weights;
+  ConfigNode loss_weights_node;  ///< for errors naming file:line:key
   /// The regression terms: MSE over the valid frames (lengths), per-frame summed squared error
   /// averaged over frames (frame_mean: docs/training.md, Loss scales, says why not PT's).
   RegLossOptions regression{RegKind::mse, RegMask::lengths, RegNorm::frame_mean, 1.0f};
