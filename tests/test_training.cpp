@@ -395,8 +395,9 @@ TEST_CASE("training: a save killed with SIGKILL leaves the previous checkpoint l
   const std::string cmd =
       "MOMP_FAULT_KILL_IN_SAVE=2 " + std::string(MOMP_BINARY) + " train " + config + " >/dev/null 2>&1";
   const int raw = std::system(cmd.c_str());
-  REQUIRE(WIFEXITED(raw));
-  CHECK(WEXITSTATUS(raw) == 128 + SIGKILL);  // the shell's report of its child's SIGKILL
+  // Killed by SIGKILL: reported directly when the shell exec'd momp, as 128 + 9 when it forked.
+  const bool killed = WIFSIGNALED(raw) ? WTERMSIG(raw) == SIGKILL : WEXITSTATUS(raw) == 128 + SIGKILL;
+  CHECK(killed);
   CHECK(step_of(dir / "run/latest.ckpt") == 2);
   CHECK_FALSE(fs::exists(dir / "run/4.ckpt"));
   auto t = tensors_of(dir / "run/latest.ckpt");
