@@ -1,6 +1,7 @@
 #include "core/config.hpp"
 
 #include <fstream>
+#include <map>
 #include <sstream>
 
 namespace momp {
@@ -13,15 +14,52 @@ ConfigNode ConfigNode::load_file(const std::string& path) {
   return load_string(ss.str(), path);
 }
 
+namespace {
+
+std::string line_of(const std::string& origin, const YAML::Mark& mark) {
+  return mark.is_null() || mark.line < 0 ? origin : origin + ":" + std::to_string(mark.line + 1);
+}
+
+/// The checks load_string promises: scalar keys, no duplicate key in a mapping, bounded depth.
+void check_tree(const YAML::Node& node, const std::string& origin, const std::string& path, int depth) {
+  if (depth > ConfigNode::kMaxDepth)
+    throw ConfigError(line_of(origin, node.Mark()) + ": nesting deeper than " +
+                      std::to_string(ConfigNode::kMaxDepth) + " levels" +
+                      (path.empty() ? "" : " under '" + path + "'"));
+  if (node.IsSequence()) {
+    for (const auto& item : node) check_tree(item, origin, path, depth + 1);
+  } else if (node.IsMap()) {
+    std::map<std::string, int> seen;  // key -> its line
+    for (const auto& kv : node) {
+      if (!kv.first.IsScalar())
+        throw ConfigError(line_of(origin, kv.first.Mark()) +
+                          ": a key must be a plain name, not a list or mapping" +
+                          (path.empty() ? "" : " (under '" + path + "')"));
+      const std::string key = kv.first.Scalar(), key_path = path.empty() ? key : path + "." + key;
+      auto [it, fresh] = seen.emplace(key, kv.first.Mark().line + 1);
+      if (!fresh)
+        throw ConfigError(line_of(origin, kv.first.Mark()) + ": key '" + key_path +
+                          "' is given twice (first at line " + std::to_string(it->second) + ")");
+      check_tree(kv.second, origin, key_path, depth + 1);
+    }
+  }
+}
+
+}  // namespace
+
 ConfigNode ConfigNode::load_string(const std::string& text, const std::string& origin) {
+  YAML::Node root;
   try {
-    YAML::Node root = YAML::Load(text);
-    if (!root.IsDefined() || root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
-    if (!root.IsMap()) throw ConfigError(origin + ": expected a YAML mapping at the top level");
-    return ConfigNode(root, std::make_shared<std::string>(origin), "");
+    root = YAML::Load(text);
   } catch (const YAML::ParserException& e) {
     throw ConfigError(origin + ":" + std::to_string(e.mark.line + 1) + ": YAML syntax error: " + e.msg);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(origin + ": cannot read the YAML: " + e.msg);
   }
+  if (!root.IsDefined() || root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
+  if (!root.IsMap()) throw ConfigError(origin + ": expected a YAML mapping at the top level");
+  check_tree(root, origin, "", 0);
+  return ConfigNode(root, std::make_shared<std::string>(origin), "");
 }
 
 void ConfigNode::apply_override(const std::string& assignment) {
@@ -36,6 +74,7 @@ void ConfigNode::apply_override(const std::string& assignment) {
   } catch (const YAML::Exception& e) {
     throw ConfigError("--set " + assignment + ": the value is not valid YAML: " + e.msg);
   }
+  check_tree(value, "--set " + assignment, "", 1);
   std::vector<std::string> parts;
   std::stringstream ks(key);
   for (std::string p; std::getline(ks, p, '.');) {

@@ -2,8 +2,10 @@
 // A command reads only the sections it uses; each reader lists its allowed keys (check_keys),
 // so a misspelt key is an error, never silently ignored.
 #pragma once
+#include <cmath>
 #include <memory>
 #include <string>
+#include <type_traits>
 #include <typeinfo>
 #include <vector>
 
@@ -17,8 +19,11 @@ class ConfigNode {
  public:
   /// An absent node (no file): what an unset section holds.
   ConfigNode() : file_(std::make_shared<std::string>("(no file)")) {}
-  /// Parses a YAML file; a syntax error names file and line.
+  /// Parses a YAML file; a syntax error names file and line. The tree is checked as it is read:
+  /// every key a plain scalar, no key twice in one mapping (yaml-cpp would keep the first
+  /// silently), nesting at most kMaxDepth levels; each a ConfigError naming file and line.
   static ConfigNode load_file(const std::string& path);
+  static constexpr int kMaxDepth = 32;
   /// Parses YAML text (tests, --set values); `origin` stands in for the file name in errors.
   static ConfigNode load_string(const std::string& text, const std::string& origin);
 
@@ -63,11 +68,17 @@ class ConfigNode {
   }
   template <class T>
   T convert(const std::string& key) const {
+    T value;
     try {
-      return node_[key].as<T>();
+      value = node_[key].as<T>();
     } catch (const YAML::Exception&) {
       fail(key, std::string("expected ") + type_name<T>() + ", got '" + scalar_text(key) + "'");
     }
+    // No option takes NaN or an infinity (a size, a rate, a weight, a probability).
+    if constexpr (std::is_floating_point_v<T>) {
+      if (!std::isfinite(value)) fail(key, "expected a finite number, got '" + scalar_text(key) + "'");
+    }
+    return value;
   }
   std::string scalar_text(const std::string& key) const;
   template <class T>

@@ -290,6 +290,27 @@ TEST_CASE("config errors name file, line and key", "[core][config]") {
   CHECK_THROWS_AS(ConfigNode::load_string("a: [1, 2\n", "bad.yaml"), ConfigError);
 }
 
+TEST_CASE("configs refuse duplicate keys, non-scalar keys, deep nesting and non-finite numbers",
+          "[core][config]") {
+  CHECK_THROWS_WITH(ConfigNode::load_string("model:\n  hidden_size: 64\n  hidden_size: 128\n", "dup.yaml"),
+                    Catch::Contains("dup.yaml:3") && Catch::Contains("'model.hidden_size' is given twice") &&
+                        Catch::Contains("first at line 2"));
+  CHECK_THROWS_WITH(ConfigNode::load_string("data:\n  ? [a, b]\n  : 1\n", "key.yaml"),
+                    Catch::Contains("key.yaml:2") && Catch::Contains("plain name"));
+  std::string deep = "a: ";
+  for (int i = 0; i < 40; ++i) deep += "[";
+  for (int i = 0; i < 40; ++i) deep += "]";
+  CHECK_THROWS_WITH(ConfigNode::load_string(deep + "\n", "deep.yaml"),
+                    Catch::Contains("deep.yaml") && Catch::Contains("nesting deeper"));
+  ConfigNode root = ConfigNode::load_string("t:\n  rate: .nan\n  weight: .inf\n  ok: 0.5\n", "nan.yaml");
+  ConfigNode t = root.section("t");
+  CHECK_THROWS_WITH(t.get<double>("rate", 0.0), Catch::Contains("nan.yaml:2") && Catch::Contains("finite"));
+  CHECK_THROWS_WITH(t.get<float>("weight", 0.0f), Catch::Contains("nan.yaml:3") && Catch::Contains("finite"));
+  CHECK(t.get<double>("ok", 0.0) == 0.5);
+  // The same checks on a --set value.
+  CHECK_THROWS_WITH(root.apply_override("t.m={a: 1, a: 2}"), Catch::Contains("given twice"));
+}
+
 TEST_CASE("config overrides (--set) parse YAML values and create keys", "[core][config]") {
   ConfigNode root = ConfigNode::load_string("training:\n  lr: 0.001\n", "exp.yaml");
   root.apply_override("training.lr=0.0005");
