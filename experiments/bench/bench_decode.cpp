@@ -21,22 +21,12 @@ namespace {
 
 constexpr size_t kFrameSize = kFrameValues;
 
-/// The source layout's specials (docs/model.md, Source vocabulary), which the random ids avoid but for the
-/// final </s>.
-const Vocabulary& source_specials() {
-  static const Vocabulary v = Vocabulary::build(Vocabulary::Kind::source, {});
-  return v;
-}
-
 /// Random source ids (no specials but the final </s>) and random frames whose counter runs
 /// t / frames, as the data gives it.
 ModelBatch random_batch(Device& d, const DecodeBenchOptions& o) {
-  HostRng rng(7);
   const size_t B = o.batch, S = o.src_tokens, T = o.frames;
-  const size_t words = source_specials().size();  // the first word's id
-  std::vector<int32_t> src(B * S);
-  for (size_t i = 0; i < B * S; ++i)
-    src[i] = i % S == S - 1 ? source_specials().eos() : (int32_t)(words + rng.next() % (o.src_vocab - words));
+  const std::vector<int32_t> src = random_source_ids(7, B, S, o.src_vocab, "momp bench decode");
+  HostRng rng(8);
   std::vector<float> trg = rng.uniform_vector(B * T * kFrameSize, -0.5, 0.5);
   for (size_t b = 0; b < B; ++b)
     for (size_t t = 0; t < T; ++t) trg[(b * T + t) * kFrameSize + kFrameSize - 1] = (float)t / (float)T;
@@ -70,9 +60,6 @@ std::unique_ptr<BenchModel> bench_model(Device& d, const std::string& config, co
 int run_decode_bench(const DecodeBenchOptions& o, const DeviceOpener& open_device) {
   if (o.batch < 1 || o.frames < 1 || o.src_tokens < 1)
     throw ConfigError("momp bench decode: --batch, --frames and --src-tokens must be >= 1");
-  if (o.src_vocab <= source_specials().size())
-    throw ConfigError("momp bench decode: --src-vocab must be > " + std::to_string(source_specials().size()) +
-                      " (the specials and at least one word)");
   const BenchContext context = bench_context();
   std::shared_ptr<Device> device = open_device();
   const RunTiming run = o.run.resolved();

@@ -27,15 +27,15 @@ namespace {
 /// Random source ids (the last one </s>), frames whose counter runs t / T, glosses past the
 /// CTC vocabulary's specials: one batch of the shape the options give.
 DeviceBatch random_train_batch(Device& d, const TrainBenchOptions& o) {
-  HostRng rng(11);
   const size_t B = o.batch, S = o.src_tokens, T = o.frames, L = o.gloss_tokens, F = kFrameValues;
-  const Vocabulary src_specials = Vocabulary::build(Vocabulary::Kind::source, {});
+  const std::vector<int32_t> src = random_source_ids(11, B, S, o.src_vocab, "momp bench train");
   const Vocabulary gloss_specials = Vocabulary::build(Vocabulary::Kind::gloss, {});
-  const size_t words = src_specials.size(), glosses = gloss_specials.size();
-  std::vector<int32_t> src(B * S), gloss(B * L);
-  for (size_t i = 0; i < B * S; ++i)
-    src[i] = i % S == S - 1 ? src_specials.eos() : (int32_t)(words + rng.next() % (o.src_vocab - words));
-  for (size_t i = 0; i < B * L; ++i) gloss[i] = (int32_t)(glosses + rng.next() % (o.gloss_vocab - glosses));
+  if (o.gloss_vocab <= gloss_specials.size())
+    throw ConfigError("momp bench train: --gloss-vocab must be > " + std::to_string(gloss_specials.size()));
+  HostRng rng(12);
+  std::vector<int32_t> gloss(B * L);
+  for (size_t i = 0; i < B * L; ++i)
+    gloss[i] = (int32_t)(gloss_specials.size() + rng.next() % (o.gloss_vocab - gloss_specials.size()));
   std::vector<float> in = rng.uniform_vector(B * T * F, -0.5, 0.5),
                      target = rng.uniform_vector(B * T * F, -0.5, 0.5);
   for (size_t r = 0; r < B * T; ++r) {

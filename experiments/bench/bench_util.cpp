@@ -9,7 +9,9 @@
 
 #include "core/device.hpp"
 #include "core/error.hpp"
+#include "core/host_rng.hpp"
 #include "core/source_dir.hpp"
+#include "experiments/data/vocabulary.hpp"
 
 namespace momp {
 
@@ -86,6 +88,20 @@ int pocl_threads(std::string* how) {
   }
   *how = "POCL_MAX_PTHREAD_COUNT unset (PoCL uses one thread per core)";
   return (int)std::max(1u, std::thread::hardware_concurrency());
+}
+
+std::vector<int32_t> random_source_ids(uint64_t seed, size_t B, size_t S, size_t src_vocab,
+                                       const std::string& what) {
+  static const Vocabulary specials = Vocabulary::build(Vocabulary::Kind::source, {});
+  const size_t words = specials.size();  // the first word's id
+  if (src_vocab <= words)
+    throw ConfigError(what + ": --src-vocab must be > " + std::to_string(words) +
+                      " (the specials and at least one word)");
+  HostRng rng(seed);
+  std::vector<int32_t> src(B * S);
+  for (size_t i = 0; i < B * S; ++i)
+    src[i] = i % S == S - 1 ? specials.eos() : (int32_t)(words + rng.next() % (src_vocab - words));
+  return src;
 }
 
 }  // namespace momp

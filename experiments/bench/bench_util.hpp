@@ -3,6 +3,7 @@
 // thread count), printed in the header and written into every JSON line.
 #pragma once
 #include <chrono>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <fstream>
@@ -78,5 +79,11 @@ std::vector<double> timed_runs(F once, double min_time_s, int min_runs) {
   }
   return ms;
 }
+
+/// B sentences of S random source ids for a vocabulary of src_vocab (no specials but a final
+/// </s>), row-major, drawn from `seed`: the source side of the decode and train benchmarks.
+/// ConfigError naming `what` when src_vocab leaves no room for a word.
+std::vector<int32_t> random_source_ids(uint64_t seed, size_t B, size_t S, size_t src_vocab,
+                                       const std::string& what);
 
 }  // namespace momp

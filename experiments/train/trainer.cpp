@@ -189,7 +189,6 @@ struct Trainer::State {
   uint64_t best_step = 0;
   double plateau_best = std::numeric_limits<double>::infinity();
   int plateau_bad = 0;
-  bool have_noise_stds = false;
   Tensor noise_acc, noise_stds;  ///< [F]: this epoch's summed batch stds; last epoch's mean
   std::vector<std::string> validation_lines;
   std::vector<uint64_t> kept_ckpts;
@@ -302,7 +301,6 @@ Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& opt
     s.best_step = st.at("best_step").get<uint64_t>();
     s.plateau_best = number_or_inf(st.at("plateau_best"));
     s.plateau_bad = st.at("plateau_bad").get<int>();
-    s.have_noise_stds = st.at("have_noise_stds").get<bool>();
     s.kept_ckpts = st.at("kept_ckpts").get<std::vector<uint64_t>>();
     SafetensorsFile file(latest);
     s.noise_acc.copy_from_host(file.read("train.noise_acc"));
@@ -347,7 +345,7 @@ Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& opt
           "-step cycles)");
   }
   std::vector<std::string> keys;
-  flatten(YAML::Load(s.config_text), "", keys);
+  flatten(resolved, "", keys);
   for (const auto& k : keys) s.say("  " + k);
 }
 
@@ -397,7 +395,7 @@ TrainResult Trainer::run() {
     st["best_step"] = s.best_step;
     st["plateau_best"] = finite_or_null(s.plateau_best);
     st["plateau_bad"] = s.plateau_bad;
-    st["have_noise_stds"] = s.have_noise_stds;
+    st["have_noise_stds"] = s.noise_on && s.step >= per_epoch;  // informative: a function of the step
     const StepPlan next = s.stage->plan(s.step);
     st["stage"] = {
         {"type", s.cfg.stage_type}, {"next_phase", next.phase}, {"next_epsilon", next.run.epsilon}};
@@ -611,25 +609,19 @@ TrainResult Trainer::run() {
       s.epoch_batches = s.batches->epoch(epoch);
       s.cached_epoch = epoch;
     }
-    if (s.noise_on && index == 0 && epoch > 0 && s.step > 0) {
+    if (s.noise_on && index == 0 && epoch > 0) {
       // New epoch: last epoch's mean of the per-batch stds becomes the noise scale.
       axpby(1.0f / (float)per_epoch, s.noise_acc, 0.0f, s.noise_stds);
       s.noise_acc.fill_zero();
-      s.have_noise_stds = true;
     }
     const StepPlan plan = s.stage->plan(s.step);
     DeviceBatch batch = upload_batch(d, s.train_enc, s.epoch_batches[index]);
-    if (s.noise_on && s.have_noise_stds) batch.model.noise_stds = s.noise_stds;
+    if (s.noise_on && epoch > 0) batch.model.noise_stds = s.noise_stds;  // none in the first epoch
     Tape tape(d);
     StepForward f = run_train_step(
         tape, model, groups, *s.adam, *s.nonfinite, plan, batch, s.cfg, s.step,
         [&](Tape& t, StepForward& sf) {
-          if (s.term_names.empty()) {
-            check_loss_weights(s.cfg, sf.terms);
-            for (const auto& term : sf.terms) s.term_names.push_back(term.first);
-            s.term_sums = Tensor::zeros(d, {s.term_names.size()});
-            s.term_counts.assign(s.term_names.size(), 0);
-          }
+          if (s.term_names.empty()) check_loss_weights(s.cfg, sf.terms);  // before the first update
           if (s.fault.on && s.fault.step == s.step)
             for (auto& term : sf.terms)
               if (term.first == s.fault.term) {
@@ -639,6 +631,11 @@ TrainResult Trainer::run() {
           if (s.noise_on)
             accumulate_feature_std(sf.out.get("frames").value(), batch.targets.frames, s.noise_acc);
         });
+    if (s.term_names.empty()) {
+      for (const auto& term : f.terms) s.term_names.push_back(term.first);
+      s.term_sums = Tensor::zeros(d, {s.term_names.size()});
+      s.term_counts.assign(s.term_names.size(), 0);
+    }
     for (size_t i = 0; i < f.terms.size(); ++i)
       if (f.in_objective[i]) {
         Tensor slot(s.term_sums.storage(), s.term_sums.offset() + i, f.terms[i].second.shape(), DType::f32);
@@ -651,10 +648,12 @@ TrainResult Trainer::run() {
     if (signal_at > 0 && s.step == signal_at) std::raise(SIGINT);
 
     const bool last = s.step >= s.cfg.max_steps;
-    if (s.step % s.cfg.logging_freq == 0 || last) report_window(read_window());
-    if (s.step % s.cfg.validation_freq == 0 || last) {
-      read_window();
-      validate();
+    const bool log = s.step % s.cfg.logging_freq == 0 || last,
+               val = s.step % s.cfg.validation_freq == 0 || last;
+    if (log || val) {
+      const std::vector<float> sums = read_window();  // the one read: terms and the NaN flag
+      if (log) report_window(sums);
+      if (val) validate();
     }
   }
 
