@@ -42,6 +42,8 @@ CrossEntropySaved cross_entropy_forward(const Tensor& logits, const Tensor& targ
   check_shape("cross_entropy", "targets", targets, {rows});
   MOMP_REQUIRE(targets.dtype() == DType::i32, ShapeError, "cross_entropy: targets must be int32");
   check_shape("cross_entropy", "loss", loss, {1});
+  MOMP_REQUIRE(options.label_smoothing >= 0.0f && options.label_smoothing <= 1.0f, ShapeError,
+               "cross_entropy: label_smoothing " << options.label_smoothing << " is outside [0, 1]");
   Device& d = logits.device();
   CrossEntropySaved saved;
   saved.lse = Tensor::empty(d, {std::max<size_t>(rows, 1)});
@@ -49,7 +51,8 @@ CrossEntropySaved cross_entropy_forward(const Tensor& logits, const Tensor& targ
   Tensor row_valid = Tensor::empty(d, {std::max<size_t>(rows, 1)}, DType::i32);
   if (rows > 0)
     d.kernel("losses", "ce_rows", tunables())
-        .launch(rows, kLocal, (unsigned)rows, (unsigned)vocab, options.ignore_index, logits, targets,
+        .launch(rows, kLocal, (unsigned)rows, (unsigned)vocab, options.ignore_index, options.label_smoothing,
+                logits, targets,
                 saved.lse, row_loss, row_valid);
   Tensor partial = Tensor::empty(d, {kParts});
   Tensor count = Tensor::empty(d, {kParts}, DType::i32);
@@ -72,7 +75,7 @@ void cross_entropy_backward(const Tensor& logits, const Tensor& targets, const C
   logits.device()
       .kernel("losses", "ce_backward", tunables())
       .launch(Range(blocks, rows), Range(1, kLocal), (unsigned)rows, (unsigned)vocab, options.ignore_index,
-              logits, targets, saved.lse, saved.grad_scale, dloss, beta, dlogits);
+              options.label_smoothing, logits, targets, saved.lse, saved.grad_scale, dloss, beta, dlogits);
 }
 
 Var cross_entropy(Tape& tape, const Var& logits, const Tensor& targets, const CrossEntropyOptions& options) {

@@ -21,6 +21,9 @@ struct CrossEntropyOptions {
   int ignore_index = -100;  ///< targets equal to this contribute nothing (PyTorch's default)
   CeReduction reduction = CeReduction::mean;
   float scale = 1.0f;  ///< multiplies the loss and its gradient (a loss weight or 1 / B)
+  /// e in [0, 1]: the target distribution is (1 - e) one-hot + e / V (PyTorch's
+  /// CrossEntropyLoss(label_smoothing=e); SLT's translation loss option).
+  float label_smoothing = 0.0f;
 };
 
 /// What the forward keeps for the backward: lse [N] per row and grad_scale [1] (d loss / d sum).
@@ -29,7 +32,8 @@ struct CrossEntropySaved {
 };
 
 /// loss[0] = reduction over rows r with targets[r] != ignore_index of
-/// -log softmax(logits[r])[targets[r]], times scale. logits [N, V] f32, targets [N] i32, loss [1].
+/// -log softmax(logits[r])[targets[r]] (with label smoothing e: (1 - e) of it plus e times the
+/// mean over v of -log softmax(logits[r])[v]), times scale. logits [N, V] f32, targets [N] i32, loss [1].
 /// A target outside [0, V) that is not ignored makes the loss NaN (no host check: no sync).
 CrossEntropySaved cross_entropy_forward(const Tensor& logits, const Tensor& targets,
                                         const CrossEntropyOptions& options, const Tensor& loss);

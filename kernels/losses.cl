@@ -22,8 +22,10 @@
 
 // Row r < rows of logits [rows, vocab]: lse[r] = log sum_v exp(logits[r, v]) (max-shifted),
 // row_loss[r] = lse[r] - logits[r, target[r]], row_valid[r] = 1; an ignored row gets 0 and 0.
+// With label smoothing e (PyTorch's CrossEntropyLoss(label_smoothing=e): the target is
+// (1 - e) one-hot + e / vocab), row_loss = lse - (1 - e) logits[target] - e mean_v logits[v].
 // A target outside [0, vocab) that is not ignore_index gives a NaN loss (the NaN flag sees it).
-__kernel void ce_rows(const uint rows, const uint vocab, const int ignore_index,
+__kernel void ce_rows(const uint rows, const uint vocab, const int ignore_index, const float smoothing,
                       CTENSOR(float, logits), CTENSOR(int, targets), TENSOR(float, lse),
                       TENSOR(float, row_loss), TENSOR(int, row_valid)) {
   const uint r = get_global_id(0);
@@ -46,10 +48,22 @@ __kernel void ce_rows(const uint rows, const uint vocab, const int ignore_index,
   if (t == ignore_index) {
     AT(row_loss)[r] = 0.0f;
     AT(row_valid)[r] = 0;
-  } else {
-    AT(row_loss)[r] = (t >= 0 && (uint)t < vocab) ? l - x[t] : NAN;
-    AT(row_valid)[r] = 1;
+    return;
   }
+  AT(row_valid)[r] = 1;
+  if (t < 0 || (uint)t >= vocab) {
+    AT(row_loss)[r] = NAN;
+    return;
+  }
+  if (smoothing == 0.0f) {
+    AT(row_loss)[r] = l - x[t];
+    return;
+  }
+  float8 z8 = (float8)(0.0f);
+  for (uint k = 0; k < nv; ++k) z8 += vload8(k, x);
+  float z = ((z8.s0 + z8.s1) + (z8.s2 + z8.s3)) + ((z8.s4 + z8.s5) + (z8.s6 + z8.s7));
+  for (uint v = nv * 8; v < vocab; ++v) z += x[v];
+  AT(row_loss)[r] = l - (1.0f - smoothing) * x[t] - smoothing * (z / (float)vocab);
 }
 
 // partial[p] = sum of value[i], count[p] = sum of valid[i] over the contiguous chunk
@@ -70,10 +84,10 @@ __kernel void masked_partials(const uint n, const uint chunk, const uint parts,
   AT(count)[p] = c;
 }
 
-// dlogits[r, v] = beta * dlogits + dloss * grad_scale * (softmax(logits[r])[v] - [v == target]),
-// 0 for an ignored row. Work-item (k, r) writes columns [k * CB, (k + 1) * CB) of row r with
+// dlogits[r, v] = beta * dlogits + dloss * grad_scale * (softmax(logits[r])[v] - (1 - e) [v ==
+// target] - e / vocab) with label smoothing e, 0 for an ignored row. Work-item (k, r) writes columns [k * CB, (k + 1) * CB) of row r with
 // float8 loads (CPU-shaped: PoCL runs each item's loop as vector code).
-__kernel void ce_backward(const uint rows, const uint vocab, const int ignore_index,
+__kernel void ce_backward(const uint rows, const uint vocab, const int ignore_index, const float smoothing,
                           CTENSOR(float, logits), CTENSOR(int, targets), CTENSOR(float, lse),
                           CTENSOR(float, grad_scale), CTENSOR(float, dloss), const float beta,
                           TENSOR(float, dlogits)) {
@@ -88,18 +102,23 @@ __kernel void ce_backward(const uint rows, const uint vocab, const int ignore_in
   const int ignored = t == ignore_index;
   const float f = ignored ? 0.0f : AT(dloss)[0] * AT(grad_scale)[0];
   const float l = AT(lse)[r];
+  const float uniform = smoothing / (float)vocab;
   const uint len = v1 - v0, nv = len / 8;
   for (uint j = 0; j < nv; ++j) {
-    float8 g = ignored ? (float8)(0.0f) : exp(vload8(j, x) - l) * f;
+    float8 p = exp(vload8(j, x) - l);
+    if (smoothing != 0.0f) p -= uniform;
+    float8 g = ignored ? (float8)(0.0f) : p * f;
     if (beta != 0.0f) g += beta * vload8(j, dx);
     vstore8(g, j, dx);
   }
   for (uint j = nv * 8; j < len; ++j) {
-    const float g = ignored ? 0.0f : exp(x[j] - l) * f;
+    float p = exp(x[j] - l);
+    if (smoothing != 0.0f) p -= uniform;
+    const float g = ignored ? 0.0f : p * f;
     dx[j] = beta == 0.0f ? g : beta * dx[j] + g;
   }
   // The one-hot term, after the softmax part so the bits do not depend on CB.
-  if (!ignored && t >= (int)v0 && t < (int)v1) dx[t - v0] -= f;
+  if (!ignored && t >= (int)v0 && t < (int)v1) dx[t - v0] -= (1.0f - smoothing) * f;
 }
 
 // ---- masked regression (MSE / L1) on [B, T, C] ----

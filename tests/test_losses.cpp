@@ -27,11 +27,14 @@ TEST_CASE("cross_entropy gradient matches finite differences", "[losses][grad]")
   std::vector<int32_t> t(B * T);
   for (auto& v : t) v = (int32_t)(rng.next() % V);  // includes the ignored index 2
   Tensor targets = Tensor::from_host_i32(d, {B, T}, t);
-  for (CeReduction red : {CeReduction::mean, CeReduction::sum}) {
+  for (auto [red, smoothing] : {std::pair<CeReduction, float>{CeReduction::mean, 0.0f},
+                                {CeReduction::sum, 0.0f}, {CeReduction::sum, 0.2f}}) {
+    INFO("label smoothing " << smoothing);
     CrossEntropyOptions opt;
     opt.ignore_index = ignore;
     opt.reduction = red;
     opt.scale = 0.5f;
+    opt.label_smoothing = smoothing;
     Tape tape(d);
     Var vx = Var::with_grad(Tensor::from_host(d, {B, T, V}, x));
     tape.backward(cross_entropy(tape, vx, targets, opt));
@@ -40,10 +43,10 @@ TEST_CASE("cross_entropy gradient matches finite differences", "[losses][grad]")
       size_t n = 0;
       for (size_t r = 0; r < B * T; ++r) {
         if (t[r] == ignore) continue;
-        double mx = -INFINITY, e = 0;
+        double mx = -INFINITY, e = 0, mean = 0;
         for (size_t c = 0; c < V; ++c) mx = std::max(mx, z[r * V + c]);
-        for (size_t c = 0; c < V; ++c) e += std::exp(z[r * V + c] - mx);
-        s += mx + std::log(e) - z[r * V + t[r]];
+        for (size_t c = 0; c < V; ++c) e += std::exp(z[r * V + c] - mx), mean += z[r * V + c] / V;
+        s += mx + std::log(e) - (1 - smoothing) * z[r * V + t[r]] - smoothing * mean;
         ++n;
       }
       return 0.5 * (red == CeReduction::mean ? s / n : s);

@@ -22,12 +22,14 @@ std::string kv(const char* k, size_t v) { return std::string(k) + "=" + std::to_
 
 class CrossEntropyCase : public OpCase {
  public:
-  CrossEntropyCase(size_t rows, size_t vocab, CeReduction red, double ignored, float scale)
-      : n_(rows), v_(vocab), red_(red), ignored_(ignored), scale_(scale) {}
+  CrossEntropyCase(size_t rows, size_t vocab, CeReduction red, double ignored, float scale,
+                   float smoothing = 0.0f)
+      : n_(rows), v_(vocab), red_(red), ignored_(ignored), scale_(scale), smoothing_(smoothing) {}
   std::string params() const override {
     return kv("N", n_) + "," + kv("V", v_) + (red_ == CeReduction::mean ? ",mean" : ",sum") +
            ",ignored=" + std::to_string((int)std::lround(ignored_ * 100)) +
-           "%,scale=" + std::to_string(scale_).substr(0, 4);
+           "%,scale=" + std::to_string(scale_).substr(0, 4) +
+           (smoothing_ != 0.0f ? ",smoothing=" + std::to_string(smoothing_).substr(0, 4) : "");
   }
   void setup(Device& d) override {
     HostRng rng(n_ * 7919 + v_ * 31 + (int)red_);
@@ -49,6 +51,7 @@ class CrossEntropyCase : public OpCase {
     opt_.ignore_index = kIgnore;
     opt_.reduction = red_;
     opt_.scale = scale_;
+    opt_.label_smoothing = smoothing_;
   }
   void run() override {
     CrossEntropySaved s = cross_entropy_forward(tx_, tt_, opt_, loss_);
@@ -59,14 +62,15 @@ class CrossEntropyCase : public OpCase {
     std::vector<double> lse(n_), grad(n_ * v_), acc(n_ * v_);
     double sum = 0;
     size_t valid = 0;
+    const double e = smoothing_;
     for (size_t r = 0; r < n_; ++r) {
       const float* x = &x_[r * v_];
-      double mx = -INFINITY, s = 0;
+      double mx = -INFINITY, s = 0, mean = 0;
       for (size_t c = 0; c < v_; ++c) mx = std::max(mx, (double)x[c]);
-      for (size_t c = 0; c < v_; ++c) s += std::exp(x[c] - mx);
+      for (size_t c = 0; c < v_; ++c) s += std::exp(x[c] - mx), mean += x[c] / (double)v_;
       lse[r] = mx + std::log(s);
       if (t_[r] != kIgnore) {
-        sum += lse[r] - x[t_[r]];
+        sum += lse[r] - (1 - e) * x[t_[r]] - e * mean;
         ++valid;
       }
     }
@@ -77,7 +81,8 @@ class CrossEntropyCase : public OpCase {
       for (size_t c = 0; c < v_; ++c) {
         double g = 0;
         if (t_[r] != kIgnore)
-          g = kDloss * f * (std::exp(x_[r * v_ + c] - lse[r]) - (c == (size_t)t_[r] ? 1.0 : 0.0));
+          g = kDloss * f *
+              (std::exp(x_[r * v_ + c] - lse[r]) - (c == (size_t)t_[r] ? 1.0 - e : 0.0) - e / (double)v_);
         grad[r * v_ + c] = g;
         acc[r * v_ + c] = kBeta * d0_[r * v_ + c] + g;
       }
@@ -106,7 +111,7 @@ class CrossEntropyCase : public OpCase {
   size_t n_, v_;
   CeReduction red_;
   double ignored_;
-  float scale_;
+  float scale_, smoothing_;
   std::vector<float> x_, d0_;
   std::vector<int32_t> t_;
   Tensor tx_, tt_, dloss_;
@@ -124,6 +129,8 @@ std::vector<std::unique_ptr<OpCase>> make_ce(CaseScope scope) {
         cases.push_back(
             std::make_unique<CrossEntropyCase>(n, v, red, 0.2, red == CeReduction::sum ? 0.25f : 1.0f));
     cases.push_back(std::make_unique<CrossEntropyCase>(9, 13, CeReduction::mean, 1.0, 1.0f));  // all ignored
+    for (auto [n, v] : {std::pair<size_t, size_t>{7, 31}, {33, 65}, {5, 1089}})
+      cases.push_back(std::make_unique<CrossEntropyCase>(n, v, CeReduction::sum, 0.2, 0.5f, 0.1f));
   } else {
     for (size_t v : {1089, 2892})
       cases.push_back(std::make_unique<CrossEntropyCase>(32 * 128, v, CeReduction::mean, 0.1, 1.0f));
@@ -280,8 +287,8 @@ std::vector<std::unique_ptr<OpCase>> make_reg(CaseScope scope) {
 }
 
 MOMP_REGISTER(OpCaseFamily, "cross_entropy",
-              OpCaseFamily{"token cross-entropy (fused log-softmax, ignored index): forward + "
-                           "backward",
+              OpCaseFamily{"token cross-entropy (fused log-softmax, ignored index, label smoothing): "
+                           "forward + backward",
                            make_ce});
 MOMP_REGISTER(OpCaseFamily, "reg_loss",
               OpCaseFamily{"masked MSE / L1 on [B, T, C] (pt, valid_mean, sum): forward + "
