@@ -52,8 +52,7 @@ CrossEntropySaved cross_entropy_forward(const Tensor& logits, const Tensor& targ
   if (rows > 0)
     d.kernel("losses", "ce_rows", tunables())
         .launch(rows, kLocal, (unsigned)rows, (unsigned)vocab, options.ignore_index, options.label_smoothing,
-                logits, targets,
-                saved.lse, row_loss, row_valid);
+                logits, targets, saved.lse, row_loss, row_valid);
   Tensor partial = Tensor::empty(d, {kParts});
   Tensor count = Tensor::empty(d, {kParts}, DType::i32);
   d.kernel("losses", "masked_partials", tunables())

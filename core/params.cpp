@@ -86,7 +86,13 @@ void ParamGroup::finalize(Device& device, uint64_t seed) {
   values_.copy_from_host(host);
 }
 
+void ParamGroup::set_trainable(bool on) {
+  trainable_ = on;
+  if (!on) set_requires_grad(false);
+}
+
 void ParamGroup::set_requires_grad(bool on) {
+  on = on && trainable_;
   requires_grad_ = on;
   for (auto& p : params_)
     if (p->var.defined()) p->var.state()->requires_grad = on;

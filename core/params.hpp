@@ -37,8 +37,13 @@ class ParamGroup {
   void finalize(Device& device, uint64_t seed);
   bool finalized() const { return values_.defined(); }
 
-  /// Whether this step's ops record gradients for the group (training stages flip it).
+  /// Whether this step's ops record gradients for the group (training stages flip it); always
+  /// off for a group that is not trainable.
   void set_requires_grad(bool on);
+  /// A group of buffers (batch-norm running statistics): saved in checkpoints like parameters,
+  /// never given a gradient or an optimizer step.
+  void set_trainable(bool on);
+  bool trainable() const { return trainable_; }
   bool requires_grad() const { return requires_grad_; }
   /// One fill launch over the group's gradient buffer.
   void zero_grad();
@@ -57,6 +62,7 @@ class ParamGroup {
   std::set<std::string> names_;  ///< for the declared-twice check (a linear scan is quadratic)
   size_t size_ = 0;
   bool requires_grad_ = true;
+  bool trainable_ = true;
   Tensor values_, grads_, m_, v_;
 };
 

@@ -28,7 +28,8 @@ TEST_CASE("cross_entropy gradient matches finite differences", "[losses][grad]")
   for (auto& v : t) v = (int32_t)(rng.next() % V);  // includes the ignored index 2
   Tensor targets = Tensor::from_host_i32(d, {B, T}, t);
   for (auto [red, smoothing] : {std::pair<CeReduction, float>{CeReduction::mean, 0.0f},
-                                {CeReduction::sum, 0.0f}, {CeReduction::sum, 0.2f}}) {
+                                {CeReduction::sum, 0.0f},
+                                {CeReduction::sum, 0.2f}}) {
     INFO("label smoothing " << smoothing);
     CrossEntropyOptions opt;
     opt.ignore_index = ignore;

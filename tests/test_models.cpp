@@ -14,7 +14,9 @@
 #include "tests/support/opcase.hpp"
 #include "experiments/train/stage.hpp"
 #include "experiments/train/training_config.hpp"
+#include "layers/sign_translator.hpp"
 #include "layers/model.hpp"
+#include "layers/sign_translator.hpp"
 #include "tests/test_device.hpp"
 #include "tests/test_support.hpp"
 
@@ -169,7 +171,8 @@ TEST_CASE("momp describe prints the total the formula gives for the real vocabul
   CHECK(out.find(std::to_string(expected)) != std::string::npos);
 }
 
-TEST_CASE("every shipped config with a model: section builds through build_model, its training: fits",
+TEST_CASE("every shipped config with a model: section builds (build_model or build_translator), its "
+          "training: fits",
           "[models]") {
   namespace fs = std::filesystem;
   size_t built_models = 0, trained = 0;
@@ -178,19 +181,30 @@ TEST_CASE("every shipped config with a model: section builds through build_model
     INFO(entry.path().string());
     ConfigNode root = ConfigNode::load_file(entry.path().string());
     if (!root.has("model")) continue;
-    BuiltModel b = build_model(root.section("model"), {2892, 1089, 151});
-    CHECK(b.model->param_count() == b.groups->count());
+    std::unique_ptr<ParamGroups> group_set;
+    MixtureRun run;
+    if (is_translator(root.section("model"))) {
+      BuiltTranslator b = build_translator(root.section("model"), {2892, 1089, 150});
+      CHECK(b.model->param_count() == b.groups->count());
+      group_set = std::move(b.groups);
+    } else {
+      BuiltModel b = build_model(root.section("model"), {2892, 1089, 151});
+      CHECK(b.model->param_count() == b.groups->count());
+      run = b.model->default_run();
+      group_set = std::move(b.groups);
+    }
+    ParamGroups* groups_of = group_set.get();
     ++built_models;
     // Its training: section reads, names groups the model has and a stage that fits it.
     if (!root.has("training")) continue;
     TrainingConfig t = TrainingConfig::from_config(root);
     std::vector<std::string> groups;
-    for (const auto& g : b.groups->all()) groups.push_back(g->name());
-    for (const auto& kv : t.group_learning_rates) CHECK(b.groups->find(kv.first));
-    CHECK(b.groups->find(t.stop_group));
+    for (const auto& g : groups_of->all()) groups.push_back(g->name());
+    for (const auto& kv : t.group_learning_rates) CHECK(groups_of->find(kv.first));
+    CHECK(groups_of->find(t.stop_group));
     StageContext ctx;
     ctx.max_steps = t.max_steps;
-    ctx.default_run = b.model->default_run();
+    ctx.default_run = run;
     ctx.groups = groups;
     CHECK(build_stage(t.stage, ctx));
     ++trained;

@@ -2,7 +2,11 @@
 // best.ckpt unless --ckpt) on the dev and test splits in both timing modes (docs/design.md,
 // Inference and evaluation), beside the mean-pose baseline, printed and written as
 // <model_dir>/test_<checkpoint>.json. --require-ratio R exits 3 unless the dev DTW (gt timing)
-// is at most R times the mean-pose baseline's.
+// is at most R times the mean-pose baseline's. With `testing.bt_model` (a back-translation
+// evaluator's run directory) the produced poses are also read back into text: BLEU-1..4,
+// ROUGE-L and gloss WER beside the evaluator's score on the ground-truth poses (the ceiling);
+// exit 4 when the dev ceiling's BLEU-4 is below testing.bt_bleu4_floor (default 10). For a
+// back-translation config itself, its scores on the ground-truth dev and test poses.
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -14,6 +18,7 @@
 #include "core/atomic_output.hpp"
 #include "experiments/app/command.hpp"
 #include "experiments/data/data_config.hpp"
+#include "experiments/eval/back_translation.hpp"
 #include "experiments/eval/pose_eval.hpp"
 #include "experiments/train/trained_model.hpp"
 
@@ -30,12 +35,59 @@ struct TestArgs {
 };
 
 constexpr int kExitAboveRatio = 3;
+constexpr int kExitBelowCeilingFloor = 4;
+
+std::vector<const Sequence*> pointers(const std::vector<Sequence>& seqs) {
+  std::vector<const Sequence*> out;
+  for (const Sequence& q : seqs) out.push_back(&q);
+  return out;
+}
+
+/// What the evaluator reads from `seqs` (at skip_frames `skip`), scored against `split`.
+BackTranslationScores back_translate(Device& device, TrainedTranslator& bt,
+                                     const std::vector<const Sequence*>& seqs, const Split& split,
+                                     size_t skip) {
+  std::vector<std::string> text, gloss;
+  for (const Sequence& q : split.sequences) text.push_back(q.text), gloss.push_back(q.gloss);
+  return score_readings(bt.read(device, seqs, skip), text, gloss);
+}
+
+/// `momp test` of a back-translation config: its scores on the ground-truth dev and test poses.
+int run_test_translator(const TestArgs& a, const ConfigNode& root) {
+  Device& device = *cli_device();
+  const std::string run_dir = root.section("training").require<std::string>("model_dir");
+  TrainedTranslator bt = load_trained_translator(device, run_dir, a.ckpt);
+  const DataConfig data = DataConfig::from_config(root);
+  nlohmann::json out;
+  out["checkpoint"] = bt.checkpoint;
+  out["config"] = a.config;
+  std::printf("checkpoint %s\n", bt.checkpoint.c_str());
+  for (const char* split_name : {"dev", "test"}) {
+    const Split split = data.load(split_name);
+    const BackTranslationScores s =
+        back_translate(device, bt, pointers(split.sequences), split, std::max<size_t>(data.skip_frames, 1));
+    out[split_name] = s.to_json();
+    std::printf("%-5s ground truth  %s\n", split_name, s.line().c_str());
+  }
+  const std::string path =
+      (fs::path(run_dir) / ("test_" + fs::path(bt.checkpoint).stem().string() + ".json")).string();
+  write_file_atomic(path, out.dump(2) + "\n");
+  std::printf("wrote %s\n", path.c_str());
+  return 0;
+}
 
 int run_test(const TestArgs& a) {
   ConfigNode root = ConfigNode::load_file(a.config);
   for (const auto& o : a.overrides) root.apply_override(o);
+  if (is_translator(root.section("model"))) return run_test_translator(a, root);
+  const ConfigNode testing = root.child("testing");
+  testing.check_keys({"bt_model", "bt_bleu4_floor"});
+  const std::string bt_dir = testing.get<std::string>("bt_model", "");
+  const double bt_floor = testing.get<double>("bt_bleu4_floor", 10.0);
   Device& device = *cli_device();
   TrainedModel m = load_trained_model(device, root, a.ckpt);
+  std::unique_ptr<TrainedTranslator> bt;
+  if (!bt_dir.empty()) bt = std::make_unique<TrainedTranslator>(load_trained_translator(device, bt_dir));
   const DataConfig data = DataConfig::from_config(root);
   const Split train = data.load("train");
   const std::vector<float> mean = mean_frame(train);
@@ -47,6 +99,12 @@ int run_test(const TestArgs& a) {
   out["config"] = a.config;
   std::printf("checkpoint %s (step %llu)\n", m.checkpoint.c_str(),
               (unsigned long long)out["step"].get<uint64_t>());
+  if (bt) {
+    out["bt_model"] = bt->checkpoint;
+    std::printf("back-translation evaluator %s (BLEU x 100 against the source sentences)\n",
+                bt->checkpoint.c_str());
+  }
+  const size_t skip = std::max<size_t>(data.skip_frames, 1);
   std::printf("%-6s %-7s %10s %10s %8s %9s\n", "split", "timing", "DTW-MJE", "mean-pose", "ratio", "seconds");
   for (const char* split_name : {"dev", "test"}) {
     const Split split = data.load(split_name);
@@ -54,22 +112,46 @@ int run_test(const TestArgs& a) {
     const double baseline = mean_pose_dtw(mean, split);
     out[split_name]["mean_pose_dtw"] = baseline;
     out[split_name]["sequences"] = split.sequences.size();
+    if (bt) {
+      const BackTranslationScores ceiling =
+          back_translate(device, *bt, pointers(split.sequences), split, skip);
+      out[split_name]["bt_ground_truth"] = ceiling.to_json();
+      std::printf("%-6s %-7s %s\n", split_name, "ground truth (ceiling)", ceiling.line().c_str());
+    }
     for (Timing timing : {Timing::gt, Timing::free}) {
       PoseEvalOptions o;
       o.timing = timing;
       o.batch_size = a.batch_size;
       o.stop_threshold = free_running_threshold(std::max<size_t>(m.max_train_frames, 1));
+      o.keep_outputs = bt != nullptr;
       // Both modes start from the reference's first frame; free then runs on its own counter.
       const PoseEvalResult r = evaluate_dtw(device, *m.built.model, run, enc, o);
       out[split_name][timing_name(timing)] = {{"dtw", r.dtw}, {"frames", r.frames}, {"seconds", r.seconds}};
       std::printf("%-6s %-7s %10.4f %10.4f %8.3f %9.2f\n", split_name, timing_name(timing), r.dtw, baseline,
                   r.dtw / baseline, r.seconds);
+      if (bt) {
+        const BackTranslationScores s = back_translate(device, *bt, pointers(r.outputs), split, skip);
+        out[split_name][timing_name(timing)]["bt"] = s.to_json();
+        std::printf("%-6s %-7s %s\n", split_name, timing_name(timing), s.line().c_str());
+      }
     }
   }
   const std::string path =
       (fs::path(m.run_dir) / ("test_" + fs::path(m.checkpoint).stem().string() + ".json")).string();
   write_file_atomic(path, out.dump(2) + "\n");
   std::printf("wrote %s\n", path.c_str());
+  if (bt) {
+    const double ceiling = out["dev"]["bt_ground_truth"]["bleu4"].get<double>();
+    if (ceiling < bt_floor) {
+      std::fprintf(
+          stderr,
+          "momp test: the back-translation evaluator reads the ground-truth dev poses at BLEU-4 %.2f, "
+          "below testing.bt_bleu4_floor %.2f: its scores of produced poses do not support a result "
+          "(train it longer or on more data: %s)\n",
+          ceiling, bt_floor, bt->run_dir.c_str());
+      return kExitBelowCeilingFloor;
+    }
+  }
   if (a.require_ratio > 0) {
     const double ratio = out["dev"]["gt"]["dtw"].get<double>() / out["dev"]["mean_pose_dtw"].get<double>();
     const bool ok = ratio <= a.require_ratio;

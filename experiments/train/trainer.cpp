@@ -20,13 +20,11 @@
 #include "core/atomic_output.hpp"
 #include "core/basic_ops.hpp"
 #include "core/checkpoint.hpp"
-#include "core/noise.hpp"
 #include "core/optim.hpp"
 #include "experiments/data/data_config.hpp"
-#include "experiments/data/run_vocabularies.hpp"
-#include "experiments/eval/pose_eval.hpp"
 #include "experiments/train/batches.hpp"
 #include "experiments/train/objective.hpp"
+#include "experiments/train/task.hpp"
 
 namespace momp {
 
@@ -143,20 +141,7 @@ void flatten(const YAML::Node& node, const std::string& prefix, std::vector<std:
   }
 }
 
-/// The module bucket a parameter's gradient norm is reported under.
-std::string module_of(const std::string& param) {
-  if (param.rfind("pose_head.", 0) == 0) {
-    const size_t dot = param.find('.', 10);
-    return dot == std::string::npos ? "pose_head" : param.substr(0, dot);
-  }
-  if (param.rfind("aux_head.", 0) == 0) return "aux_head";
-  return "translation";
-}
-
 json finite_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-double number_or_inf(const json& j) {
-  return j.is_null() ? std::numeric_limits<double>::infinity() : j.get<double>();
-}
 
 std::string ckpt_name(uint64_t step) { return std::to_string(step) + ".ckpt"; }
 
@@ -170,26 +155,21 @@ struct Trainer::State {
   ConfigNode root;
   TrainingConfig cfg;
   DataConfig data;
-  RunVocabularies vocabs;
-  Split train, dev;
-  EncodedSplit train_enc, dev_enc;
-  std::vector<float> start_frame;
-  BuiltModel built;
+  std::unique_ptr<TrainTask> task;
   std::unique_ptr<Adam> adam;
   std::unique_ptr<NonFiniteFlag> nonfinite;
   std::unique_ptr<Stage> stage;
   std::unique_ptr<TrainBatches> batches;
   std::unique_ptr<RunDir> run_dir;
-  bool noise_on = false;
   std::string config_text;
 
-  // Resumable state (the checkpoint's metadata and extra tensors).
+  // Resumable state (the checkpoint's metadata and the task's tensors). The metrics are kept
+  // oriented, lower is better (a BLEU-4 is stored negated; saved and reported as it is).
   uint64_t step = 0;  ///< steps done
   double best_metric = std::numeric_limits<double>::infinity();
   uint64_t best_step = 0;
   double plateau_best = std::numeric_limits<double>::infinity();
   int plateau_bad = 0;
-  Tensor noise_acc, noise_stds;  ///< [F]: this epoch's summed batch stds; last epoch's mean
   std::vector<std::string> validation_lines;
   std::vector<uint64_t> kept_ckpts;
 
@@ -213,9 +193,11 @@ struct Trainer::State {
   }
   std::vector<const ParamGroup*> const_groups() const {
     std::vector<const ParamGroup*> out;
-    for (const auto& g : built.groups->all()) out.push_back(g.get());
+    for (const auto& g : task->groups().all()) out.push_back(g.get());
     return out;
   }
+  /// The metric as reported from the oriented one, and back (the same map both ways).
+  double oriented(double metric) const { return task->lower_is_better() ? metric : -metric; }
 };
 
 Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& options)
@@ -259,52 +241,39 @@ Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& opt
     }
   }
 
-  s.train = s.data.load("train");
-  s.dev = s.data.load("dev");
-  s.vocabs = load_run_vocabularies(s.data, s.train);
-  s.train_enc = encode_split(s.train, s.vocabs, s.data.src);
-  s.dev_enc = encode_split(s.dev, s.vocabs, s.data.src);
-  s.start_frame = mean_start_frame(s.train);
-
-  const ConfigNode model_section = root.section("model");
-  s.noise_on = model_section.get<bool>("gaussian_noise", false);
-  s.built = build_model(model_section, {s.vocabs.source.size(), s.vocabs.gloss.size(), kFrameValues}, &device,
-                        s.cfg.random_seed);
+  s.task = make_train_task(device, root, s.cfg, s.data);
+  ParamGroups& groups = s.task->groups();
   std::vector<std::string> group_names;
-  for (const auto& g : s.built.groups->all()) group_names.push_back(g->name());
-  if (!s.built.groups->find(s.cfg.stop_group))
+  for (const auto& g : groups.all()) group_names.push_back(g->name());
+  if (!groups.find(s.cfg.stop_group))
     throw ConfigError("training.stop_group: the model has no parameter group '" + s.cfg.stop_group + "'");
   for (const auto& kv : s.cfg.group_learning_rates)
-    if (!s.built.groups->find(kv.first))
+    if (!groups.find(kv.first))
       throw ConfigError("training.group_learning_rates: the model has no parameter group '" + kv.first + "'");
 
-  s.adam = std::make_unique<Adam>(device, s.built.groups->pointers(), s.cfg.adam);
+  s.adam = std::make_unique<Adam>(device, groups.pointers(), s.cfg.adam);
   for (const auto& name : group_names) s.adam->set_lr(name, s.cfg.learning_rate_of(name));
   s.nonfinite = std::make_unique<NonFiniteFlag>(device);
-  s.stage = build_stage(s.cfg.stage, {s.cfg.max_steps, s.built.model->default_run(), group_names});
-
-  std::vector<size_t> src_lengths;
-  for (const auto& ids : s.train_enc.src) src_lengths.push_back(ids.size());
-  s.batches = std::make_unique<TrainBatches>(src_lengths, s.cfg.batch_size, s.cfg.random_seed, s.cfg.shuffle);
-  s.noise_acc = Tensor::zeros(device, {(size_t)kFrameValues});
-  s.noise_stds = Tensor::zeros(device, {(size_t)kFrameValues});
+  s.stage = build_stage(s.cfg.stage, {s.cfg.max_steps, s.task->default_run(), group_names});
+  s.batches = std::make_unique<TrainBatches>(s.task->train_lengths(), s.cfg.batch_size, s.cfg.random_seed,
+                                             s.cfg.shuffle);
 
   if (options.resume) {
     // Everything a step depends on comes back from the checkpoint: parameters, moments,
     // optimizer and schedule state, the noise statistics; the batches and every random draw
     // are functions of (seed, step).
     const std::string latest = s.run_dir->file("latest.ckpt");
-    json st = load_checkpoint(latest, s.built.groups->pointers(), true);
+    json st = load_checkpoint(latest, groups.pointers(), true);
     s.adam->load_state(optim_state_from_json(st.at("optim")));
     s.step = st.at("step").get<uint64_t>();
-    s.best_metric = number_or_inf(st.at("best_metric"));
+    s.best_metric = st.at("best_metric").is_null() ? std::numeric_limits<double>::infinity()
+                                                   : s.oriented(st.at("best_metric").get<double>());
     s.best_step = st.at("best_step").get<uint64_t>();
-    s.plateau_best = number_or_inf(st.at("plateau_best"));
+    s.plateau_best = st.at("plateau_best").is_null() ? std::numeric_limits<double>::infinity()
+                                                     : s.oriented(st.at("plateau_best").get<double>());
     s.plateau_bad = st.at("plateau_bad").get<int>();
     s.kept_ckpts = st.at("kept_ckpts").get<std::vector<uint64_t>>();
-    SafetensorsFile file(latest);
-    s.noise_acc.copy_from_host(file.read("train.noise_acc"));
-    s.noise_stds.copy_from_host(file.read("train.noise_stds"));
+    s.task->restore(SafetensorsFile(latest));
     std::ifstream in(s.run_dir->file("validations.jsonl"));
     for (std::string line; std::getline(in, line);)
       if (!line.empty() && json::parse(line).at("step").get<uint64_t>() <= s.step)
@@ -312,27 +281,14 @@ Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& opt
     s.say("resumed " + latest + " at step " + std::to_string(s.step));
   } else {
     s.run_dir->write_file("config.yaml", s.config_text);
-    s.vocabs.source.save(s.run_dir->file("src_vocab.txt"));
-    s.vocabs.gloss.save(s.run_dir->file("gloss_vocab.txt"));
-    std::ostringstream frame;
-    frame.precision(9);
-    for (size_t i = 0; i < s.start_frame.size(); ++i) frame << (i ? " " : "") << s.start_frame[i];
-    s.run_dir->write_file("start_frame.txt", frame.str() + "\n");
-    size_t max_frames = 0;
-    for (const Sequence& q : s.train.sequences) max_frames = std::max(max_frames, q.frames);
-    json stats = {
-        {"train_sequences", s.train.sequences.size()}, {"max_train_frames", max_frames}, {"src", s.data.src}};
-    s.run_dir->write_file("data_stats.json", stats.dump(2) + "\n");
+    s.task->write_run_files(*s.run_dir);
   }
 
   s.say("momp train: " + s.cfg.model_dir + (options.resume ? " (resumed)" : ""));
   s.say("device: " + device.info().summary());
-  s.say("data: train " + std::to_string(s.train.sequences.size()) + ", dev " +
-        std::to_string(s.dev.sequences.size()) + " sequences; vocabularies source " +
-        std::to_string(s.vocabs.source.size()) + ", gloss " + std::to_string(s.vocabs.gloss.size()) + " (" +
-        s.vocabs.origin + ")");
+  s.say("data: " + s.task->data_summary());
   std::string groups_line = "parameters:";
-  for (const auto& g : s.built.groups->all())
+  for (const auto& g : groups.all())
     groups_line += " " + g->name() + " " + std::to_string(g->count()) + " (lr " +
                    short_number(s.adam->lr(g->name())) + ")";
   s.say(groups_line);
@@ -354,13 +310,12 @@ Trainer::~Trainer() = default;
 TrainResult Trainer::run() {
   State& s = *s_;
   Device& d = s.device;
-  Model& model = *s.built.model;
-  ParamGroups& groups = *s.built.groups;
+  TrainTask& task = *s.task;
+  ParamGroups& groups = task.groups();
   SignalScope signals;
   const uint64_t signal_at = signal_fault_step();
   const uint64_t per_epoch = s.batches->batches_per_epoch();
   const bool tty = s.options.log && isatty(fileno(s.options.log));
-  const RegLossOptions reg = s.cfg.regression;
   TrainResult result;
   result.run_dir = s.cfg.model_dir;
 
@@ -391,11 +346,10 @@ TrainResult Trainer::run() {
     st["step"] = s.step;
     st["optim"] = to_json(s.adam->state());
     // JSON has no infinity: before the first validation these are null.
-    st["best_metric"] = finite_or_null(s.best_metric);
+    st["best_metric"] = finite_or_null(s.oriented(s.best_metric));
     st["best_step"] = s.best_step;
-    st["plateau_best"] = finite_or_null(s.plateau_best);
+    st["plateau_best"] = finite_or_null(s.oriented(s.plateau_best));
     st["plateau_bad"] = s.plateau_bad;
-    st["have_noise_stds"] = s.noise_on && s.step >= per_epoch;  // informative: a function of the step
     const StepPlan next = s.stage->plan(s.step);
     st["stage"] = {
         {"type", s.cfg.stage_type}, {"next_phase", next.phase}, {"next_epsilon", next.run.epsilon}};
@@ -413,9 +367,7 @@ TrainResult Trainer::run() {
     }
     st["kept_ckpts"] = s.kept_ckpts;
     const std::string path = s.run_dir->file(ckpt_name(s.step));
-    std::vector<NamedTensor> extra = {{"train.noise_acc", s.noise_acc.shape(), s.noise_acc.to_host()},
-                                      {"train.noise_stds", s.noise_stds.shape(), s.noise_stds.to_host()}};
-    save_checkpoint(path, s.const_groups(), st, extra);
+    save_checkpoint(path, s.const_groups(), st, s.task->checkpoint_tensors());
     update_checkpoint_link(s.run_dir->file("latest.ckpt"), ckpt_name(s.step));
     return path;
   };
@@ -425,68 +377,16 @@ TrainResult Trainer::run() {
     line["step"] = s.step;
     line["epoch"] = s.step / per_epoch;
     for (const auto& kv : s.last_window_terms) line["train"][kv.first] = kv.second;
-    // Teacher-forced dev losses (no noise, no dropout) and the mixture's usage.
-    Tape tape(d);
-    tape.set_training(false);
-    tape.set_recording(false);
-    const MixtureRun run = model.default_run();
-    std::map<std::string, double> dev_terms;
-    std::vector<double> usage, chosen;
-    double max_alpha = 0.0;
-    size_t alpha_frames = 0, sentences = 0;
-    const size_t n_dev = s.cfg.validation_sentences == 0
-                             ? s.dev.sequences.size()
-                             : std::min(s.cfg.validation_sentences, s.dev.sequences.size());
-    for (size_t first = 0; first < n_dev; first += s.cfg.batch_size) {
-      DeviceBatch b = upload_batch(d, s.dev_enc, index_range(first, s.cfg.batch_size, n_dev));
-      Outputs out = model.forward(tape, b.model, run);
-      LossTargets targets = b.targets;
-      targets.regression = reg;
-      LossTerms terms = model.losses(tape, out, targets);
-      for (const auto& [name, v] : terms)
-        dev_terms[name] += v.value().to_host()[0] * (double)b.indices.size();
-      sentences += b.indices.size();
-      if (out.has("alpha")) {
-        const Tensor& a = out.get("alpha").value();
-        const size_t T = a.dim(1), K = a.dim(2);
-        std::vector<float> alpha = a.to_host();
-        std::vector<int32_t> len = b.model.trg_lengths.to_host_i32();
-        usage.resize(K, 0.0);
-        chosen.resize(K, 0.0);
-        for (size_t bi = 0; bi < len.size(); ++bi)
-          for (size_t t = 0; t < (size_t)len[bi]; ++t) {
-            const float* row = alpha.data() + (bi * T + t) * K;
-            const size_t top = (size_t)(std::max_element(row, row + K) - row);
-            for (size_t k = 0; k < K; ++k) usage[k] += row[k];
-            chosen[top] += 1.0;
-            max_alpha += row[top];
-            ++alpha_frames;
-          }
-      }
-      tape.clear();
-    }
-    for (const auto& kv : dev_terms) line["dev"][kv.first] = kv.second / (double)sentences;
-    if (alpha_frames > 0) {
-      for (auto& u : usage) u /= (double)alpha_frames;
-      for (auto& c : chosen) c /= (double)alpha_frames;
-      line["expert_usage"] = usage;          // mean alpha per expert over valid dev frames
-      line["expert_argmax_share"] = chosen;  // share of frames where the expert has the top alpha
-      line["alpha_max_mean"] = max_alpha / (double)alpha_frames;  // 1: one-hot, 1/K: uniform
-    }
-    PoseEvalOptions eo;
-    eo.batch_size = s.cfg.batch_size;
-    eo.first_n = n_dev;
-    const PoseEvalResult dtw = evaluate_dtw(d, model, run, s.dev_enc, eo);
-    line["dtw"] = dtw.dtw;
-    line["dtw_sequences"] = dtw.sequences;
+    const TaskValidation v = task.validate(s.cfg.validation_sentences, s.cfg.batch_size);
+    line.update(v.line);
 
     // Per-term gradient norms per module, on the first batch of epoch 0 (docs/training.md,
     // Loss scales): the weighted term alone, every group recording, no dropout.
     if (s.cfg.diagnose_gradients) {
-      DeviceBatch b = upload_batch(d, s.train_enc, s.batches->epoch(0).front());
+      const std::vector<size_t> first_batch = s.batches->epoch(0).front();
       StepPlan all;
       all.phase = "diagnose";
-      all.run = model.default_run();
+      all.run = task.default_run();
       std::map<std::string, std::vector<double>> total_grad;  // group -> summed weighted grads
       for (const std::string& name : s.term_names) {
         if (s.cfg.weight_of(name) == 0.0) continue;
@@ -498,7 +398,11 @@ TrainResult Trainer::run() {
         s.adam->zero_grad();
         Tape tp(d);
         tp.set_training(false);
-        StepForward f = forward_objective(tp, model, one, b, s.cfg);
+        StepForward f;
+        TaskForward tf = task.forward(tp, one.run, first_batch, 0);
+        f.out = tf.out;
+        f.terms = tf.terms;
+        weigh_terms(tp, one, s.cfg, f);
         tp.backward(f.total);
         std::map<std::string, double> sq;
         for (const auto& g : groups.all()) {
@@ -510,7 +414,7 @@ TrainResult Trainer::run() {
             double ss = 0.0;
             for (size_t i = 0; i < shape_numel(p->shape); ++i)
               ss += (double)grad[p->offset + i] * grad[p->offset + i];
-            sq[module_of(p->name)] += ss;
+            sq[task.module_of(p->name)] += ss;
           }
         }
         for (const auto& kv : sq) line["grad_norm_by_term"][name][kv.first] = std::sqrt(kv.second);
@@ -523,8 +427,9 @@ TrainResult Trainer::run() {
       s.adam->zero_grad();
     }
 
-    // Plateau schedule on the metric (PyTorch ReduceLROnPlateau, mode min, absolute threshold).
-    const double metric = dtw.dtw;
+    // Plateau schedule on the metric (PyTorch ReduceLROnPlateau, mode min on the oriented
+    // metric, i.e. max for BLEU-4; absolute threshold).
+    const double metric = s.oriented(v.metric);
     if (s.cfg.scheduling == "plateau") {
       if (metric < s.plateau_best - s.cfg.plateau_threshold) {
         s.plateau_best = metric;
@@ -542,7 +447,7 @@ TrainResult Trainer::run() {
       s.best_step = s.step;
     }
     line["best"] = best;
-    result.last_metric = metric;
+    result.last_metric = v.metric;
     const std::string path = save(true);
     if (best) update_checkpoint_link(s.run_dir->file("best.ckpt"), ckpt_name(s.step));
     s.validation_lines.push_back(line.dump());
@@ -550,8 +455,7 @@ TrainResult Trainer::run() {
     for (const auto& l : s.validation_lines) all += l + "\n";
     s.run_dir->write_file("validations.jsonl", all);
     if (tty) std::fprintf(s.options.log, "\n");
-    s.say("validation step " + std::to_string(s.step) + ": dev DTW " + fixed(metric, 4) +
-          (best ? " (best)" : "") + " on " + std::to_string(dtw.sequences) + " sequences, lr " +
+    s.say("validation step " + std::to_string(s.step) + ": " + v.summary + (best ? " (best)" : "") + ", lr " +
           short_number(s.adam->lr(s.cfg.stop_group)) + ", saved " + path);
     s.window_start = Clock::now();  // the next window times training steps only
   };
@@ -609,17 +513,17 @@ TrainResult Trainer::run() {
       s.epoch_batches = s.batches->epoch(epoch);
       s.cached_epoch = epoch;
     }
-    if (s.noise_on && index == 0 && epoch > 0) {
-      // New epoch: last epoch's mean of the per-batch stds becomes the noise scale.
-      axpby(1.0f / (float)per_epoch, s.noise_acc, 0.0f, s.noise_stds);
-      s.noise_acc.fill_zero();
-    }
+    if (index == 0) task.begin_epoch(epoch, per_epoch);
     const StepPlan plan = s.stage->plan(s.step);
-    DeviceBatch batch = upload_batch(d, s.train_enc, s.epoch_batches[index]);
-    if (s.noise_on && epoch > 0) batch.model.noise_stds = s.noise_stds;  // none in the first epoch
     Tape tape(d);
-    StepForward f = run_train_step(
-        tape, model, groups, *s.adam, *s.nonfinite, plan, batch, s.cfg, s.step,
+    TaskForward tf;
+    StepForward f = run_step(
+        tape, groups, *s.adam, *s.nonfinite, plan, s.cfg, s.step,
+        [&](Tape& t, StepForward& sf) {
+          tf = task.forward(t, plan.run, s.epoch_batches[index], epoch);
+          sf.out = tf.out;
+          sf.terms = tf.terms;
+        },
         [&](Tape& t, StepForward& sf) {
           if (s.term_names.empty()) check_loss_weights(s.cfg, sf.terms);  // before the first update
           if (s.fault.on && s.fault.step == s.step)
@@ -628,8 +532,7 @@ TrainResult Trainer::run() {
                 term.second = scale(t, term.second, std::numeric_limits<float>::quiet_NaN());
                 sf.total = add(t, sf.total, term.second);
               }
-          if (s.noise_on)
-            accumulate_feature_std(sf.out.get("frames").value(), batch.targets.frames, s.noise_acc);
+          task.after_forward(tf);
         });
     if (s.term_names.empty()) {
       for (const auto& term : f.terms) s.term_names.push_back(term.first);
@@ -644,7 +547,7 @@ TrainResult Trainer::run() {
       }
     ++s.step;
     ++s.window_steps;
-    s.window_frames += batch.frames;
+    s.window_frames += tf.frames;
     if (signal_at > 0 && s.step == signal_at) std::raise(SIGINT);
 
     const bool last = s.step >= s.cfg.max_steps;
@@ -665,12 +568,12 @@ TrainResult Trainer::run() {
     s.say("saved " + path + " (" + result.stop_reason + ")");
   }
   result.steps = s.step;
-  result.best_metric = s.best_metric;
+  result.best_metric = s.oriented(s.best_metric);
   result.best_step = s.best_step;
   if (tty) std::fprintf(s.options.log, "\n");
-  s.say("stopped at step " + std::to_string(s.step) + " (" + result.stop_reason + "); best dev DTW " +
-        fixed(s.best_metric, 4) + " at step " + std::to_string(s.best_step) + "; run directory " +
-        s.cfg.model_dir);
+  s.say("stopped at step " + std::to_string(s.step) + " (" + result.stop_reason + "); best dev " +
+        (task.lower_is_better() ? "DTW " : "BLEU-4 ") + fixed(result.best_metric, 4) + " at step " +
+        std::to_string(s.best_step) + "; run directory " + s.cfg.model_dir);
   return result;
 }
 

@@ -3,7 +3,8 @@
 // and epsilon and the loss terms; the objective sums the planned terms with their
 // `training.loss_weights`; Adam steps the groups that trained. A step enqueues its work and
 // never waits: losses, the NaN flag and the gradient norm are read once per logging_freq
-// steps. Every validation_freq steps the dev subset is decoded (DTW-MJE), the plateau schedule
+// steps. Every validation_freq steps the dev subset is evaluated (DTW-MJE for a pose model,
+// BLEU-4 for the back-translation evaluator: experiments/train/task.hpp), the plateau schedule
 // steps, a checkpoint is saved and validations.jsonl gets a line.
 #pragma once
 #include <cstdint>
@@ -26,7 +27,7 @@ struct TrainOptions {
 struct TrainResult {
   uint64_t steps = 0;        ///< steps done
   std::string stop_reason;   ///< "max_steps", "learning_rate_min", "stop_at", "SIGINT", "SIGTERM"
-  double best_metric = 0.0;  ///< the best validation eval_metric (lower is better)
+  double best_metric = 0.0;  ///< the best validation eval_metric (DTW: the lowest; BLEU-4: the highest)
   uint64_t best_step = 0;
   double last_metric = 0.0;
   std::string run_dir;

@@ -126,8 +126,9 @@ TrainingConfig TrainingConfig::from_node(const ConfigNode& t) {
   if (vs < 0) t.fail("validation_sentences", "must be >= 0 (0: the whole dev split)");
   c.validation_sentences = (size_t)vs;
   c.eval_metric = t.get<std::string>("eval_metric", c.eval_metric);
-  if (c.eval_metric != "dtw")
-    t.fail("eval_metric", "expected dtw (the only metric so far), got '" + c.eval_metric + "'");
+  if (c.eval_metric != "dtw" && c.eval_metric != "bleu4")
+    t.fail("eval_metric", "expected dtw (pose models) or bleu4 (the back-translation evaluator), got '" +
+                              c.eval_metric + "'");
   const long lf = t.get<long>("logging_freq", (long)c.logging_freq);
   if (lf < 1) t.fail("logging_freq", "must be >= 1");
   c.logging_freq = (uint64_t)lf;

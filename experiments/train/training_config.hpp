@@ -40,7 +40,7 @@ struct TrainingConfig {
 
   uint64_t validation_freq = 1000;   ///< steps between validations (and checkpoints)
   size_t validation_sentences = 32;  ///< the first n dev sequences (0: all)
-  std::string eval_metric = "dtw";   ///< model selection (lower is better)
+  std::string eval_metric = "dtw";   ///< model selection: dtw (lower is better) or bleu4 (higher)
   uint64_t logging_freq = 100;       ///< steps between progress lines (and loss reads)
   bool diagnose_gradients = true;    ///< per-term gradient norms at every validation
 
