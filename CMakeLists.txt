@@ -26,6 +26,12 @@ find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
+# OpenCV (rendering only): cmake/FindOpenCV.cmake also finds the small per-module packages.
+list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc videoio imgcodecs)
+# gnuplot is run as a child process by the plots (experiments/render/plot.cpp), not linked: a
+# missing one is reported here and is an error naming it when a plot is made.
+find_program(MOMP_GNUPLOT gnuplot)
 
 include(cmake/MompHelpers.cmake)
 
@@ -63,6 +69,9 @@ momp_library(train DIR experiments/train OBJECT USES eval data layers core)
 momp_library(testing DIR tests/support OBJECT USES layers core)
 # bench: kernel and decoding benchmarks (functions; the `momp bench` command is in app).
 momp_library(bench DIR experiments/bench USES testing train eval data layers core)
+# render: skeleton videos, frame strips and gnuplot plots; the only user of OpenCV and gnuplot.
+momp_library(render DIR experiments/render USES eval data core)
+target_link_libraries(momp_render PRIVATE ${OpenCV_LIBS})
 # app: the `momp` subcommands, the only code that opens the process-wide device.
 momp_library(app DIR experiments/app OBJECT EXCLUDE main.cpp USES bench train eval data layers core)
 target_link_libraries(momp_app PUBLIC CLI11::CLI11)
@@ -71,8 +80,8 @@ target_precompile_headers(momp_app PRIVATE <CLI/CLI.hpp> <nlohmann/json.hpp> <ya
 
 add_executable(momp experiments/app/main.cpp)
 # Object libraries are linked directly: their objects (and registrars) are not transitive.
-target_link_libraries(momp PRIVATE momp_app momp_bench momp_testing momp_train momp_eval momp_data
-                      momp_layers momp_core)
+target_link_libraries(momp PRIVATE momp_app momp_bench momp_testing momp_train momp_render momp_eval
+                      momp_data momp_layers momp_core)
 momp_target_defaults(momp)
 
 if(MOMP_BUILD_TESTS)
@@ -87,6 +96,12 @@ message(STATUS "  build type     : ${CMAKE_BUILD_TYPE}")
 message(STATUS "  OpenCL         : ${OpenCL_LIBRARY} (headers ${OpenCL_INCLUDE_DIR})")
 message(STATUS "  Eigen          : ${Eigen3_VERSION}")
 message(STATUS "  yaml-cpp       : ${yaml-cpp_VERSION}")
+message(STATUS "  OpenCV         : ${OpenCV_VERSION} (${OpenCV_FIND_DETAILS}; ${OpenCV_LIBS})")
+if(MOMP_GNUPLOT)
+  message(STATUS "  gnuplot        : ${MOMP_GNUPLOT}")
+else()
+  message(STATUS "  gnuplot        : not found (plots will fail naming it: install gnuplot-nox)")
+endif()
 message(STATUS "  kernels        : ${MOMP_KERNEL_FILES}")
 message(STATUS "  compiler cache : ${CMAKE_CXX_COMPILER_LAUNCHER}")
 message(STATUS "  sanitizers     : ${MOMP_SANITIZE}")

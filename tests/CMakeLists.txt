@@ -17,8 +17,8 @@ foreach(src ${MOMP_TEST_SOURCES})
   endif()
 endforeach()
 add_executable(momp_tests ${MOMP_TEST_SOURCES} ${PROJECT_BINARY_DIR}/generated/test_paths.cpp)
-target_link_libraries(momp_tests PRIVATE momp_app momp_bench momp_testing momp_train momp_eval momp_data
-                      momp_layers momp_core Catch2::Catch2)
+target_link_libraries(momp_tests PRIVATE momp_app momp_bench momp_testing momp_train momp_render momp_eval
+                      momp_data momp_layers momp_core Catch2::Catch2)
 momp_target_defaults(momp_tests)
 target_precompile_headers(momp_tests PRIVATE <catch2/catch.hpp> <nlohmann/json.hpp> <vector> <string>)
 # main.cpp defines CATCH_CONFIG_RUNNER before including Catch: it must not see the precompiled copy.
