@@ -73,7 +73,7 @@ momp_library(bench DIR experiments/bench USES testing train eval data layers cor
 momp_library(render DIR experiments/render USES eval data core)
 target_link_libraries(momp_render PRIVATE ${OpenCV_LIBS})
 # app: the `momp` subcommands, the only code that opens the process-wide device.
-momp_library(app DIR experiments/app OBJECT EXCLUDE main.cpp USES bench train eval data layers core)
+momp_library(app DIR experiments/app OBJECT EXCLUDE main.cpp USES bench train render eval data layers core)
 target_link_libraries(momp_app PUBLIC CLI11::CLI11)
 target_precompile_headers(momp_app PRIVATE <CLI/CLI.hpp> <nlohmann/json.hpp> <yaml-cpp/yaml.h>
                           <vector> <string> <map> <memory> <functional>)

@@ -1,7 +1,8 @@
 // Rendering (experiments/render, docs/rendering.md): PT's skeleton drawing
 // and its skip rule, the expert tint, videos that OpenCV reads back with the right frame count
 // and size (side by side: re-timed onto the reference), frame strips, the gnuplot plots and a
-// missing gnuplot.
+// missing gnuplot; `momp produce` end to end on a tiny trained run, its input normalisation
+// and its refusals.
 #include <unistd.h>
 
 #include <cmath>
@@ -12,6 +13,8 @@
 
 #include "core/error.hpp"
 #include "experiments/data/corpus.hpp"
+#include "experiments/data/pt_loader.hpp"
+#include "experiments/data/source_input.hpp"
 #include "experiments/eval/dtw.hpp"
 #include "experiments/render/render.hpp"
 #include "tests/test_support.hpp"
@@ -75,6 +78,13 @@ size_t pixels_near(const render::Image& img, render::Bgr c, int tol) {
 /// The pixel where joint j of frame f is drawn.
 std::pair<int, int> joint_pixel(const float* f, int j) {
   return {(int)(f[3 * j] * 720.0 + 350.0), (int)(f[3 * j + 1] * 720.0 + 250.0)};
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
 }
 
 }  // namespace
@@ -258,4 +268,163 @@ TEST_CASE("render: training curves from validations.jsonl, a bad line names file
   CHECK_THROWS_WITH(render::plot_training_curves_png(dir / "b.png", dir / "broken.jsonl"),
                     Catch::Contains("broken.jsonl:2") && Catch::Contains("\"dtw\""));
   CHECK_FALSE(fs::exists(dir / "b.png"));
+}
+
+TEST_CASE("render: produce's input is put in the corpus form", "[render]") {
+  CHECK(normalise_source_input("Morgen regnet es im NORDEN, später Sonne!", "text", GlossCleanup::none) ==
+        "morgen regnet es im norden später sonne .");
+  CHECK(normalise_source_input("  ÜBER   Österreich  ", "text", GlossCleanup::none) == "über österreich .");
+  CHECK(normalise_source_input("morgen nord regen", "gloss", GlossCleanup::none) == "MORGEN NORD REGEN");
+  CHECK(normalise_source_input("REGEN REGEN loc-NORD", "gloss", GlossCleanup::phoenix) == "REGEN NORD");
+  CHECK_THROWS_WITH(normalise_source_input(" . ", "text", GlossCleanup::none), Catch::Contains("no word"));
+  CHECK_THROWS_WITH(normalise_source_input("a", "skels", GlossCleanup::none), Catch::Contains("'skels'"));
+}
+
+namespace {
+
+/// A tiny MOMP text-to-pose run, trained once per process through `momp train` (12 BCD steps
+/// on 24 synth-quickstart sentences): its config file.
+const std::string& tiny_run_config() {
+  static const std::string config = [] {
+    const fs::path d = fs::temp_directory_path() / ("momp-render-run-" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d);
+    const std::string corpus = (d / "corpus").string();
+    const std::string synth = std::string(MOMP_BINARY) + " synth " + MOMP_SOURCE_DIR +
+                              "/configs/synth_quickstart.yaml --out " + corpus +
+                              " --set synth.sizes.train=24 --set synth.sizes.dev=4 --set synth.sizes.test=4 "
+                              "--set synth.threads=1 >/dev/null 2>&1";
+    REQUIRE(std::system(synth.c_str()) == 0);
+    const std::string path = (d / "tiny.yaml").string();
+    std::ofstream y(path);
+    y << "data: {src: text, train: " << corpus << "/train, dev: " << corpus << "/dev, test: " << corpus
+      << "/test}\n"
+      << R"(model:
+  type: momp
+  encoder: {num_layers: 1, num_heads: 2, hidden_size: 32, ff_size: 64}
+  decoder: {num_layers: 1, num_heads: 2, hidden_size: 32, ff_size: 64}
+  pose_head:
+    type: motion_primitives
+    num_experts: 3
+    expert: {hidden_size: 16, num_layers: 1, num_heads: 2, ff_size: 32}
+    gating: {hidden_size: 16, num_layers: 1, num_heads: 2, ff_size: 32}
+training:
+  model_dir: )"
+      << (d / "run").string() << R"(
+  batch_size: 8
+  validation_sentences: 4
+  logging_freq: 3
+  stage: {type: bcd, f_per_g: 3, eps_start: 0.5, eps_end: 0.0}
+  loss_weights: {ctc: 2, regression: 1, balance: 1, variance: 1}
+  max_steps: 12
+  validation_freq: 6
+)";
+    y.close();
+    const test::RunResult train =
+        test::run_command(std::string(MOMP_BINARY) + " train " + test::quoted(path) + " 2>&1");
+    INFO(train.output);
+    REQUIRE(train.status == 0);
+    std::atexit([] {
+      std::error_code ec;
+      fs::remove_all(fs::temp_directory_path() / ("momp-render-run-" + std::to_string(::getpid())), ec);
+    });
+    return path;
+  }();
+  return config;
+}
+
+std::string run_dir_of(const std::string& config) {
+  return (fs::path(config).parent_path() / "run").string();
+}
+
+}  // namespace
+
+TEST_CASE("render: momp produce writes the PT files, alpha, video and plots, unknown words go on as <unk>",
+          "[render][produce]") {
+  const std::string config = tiny_run_config();
+  TempDir dir("produce");
+  const std::string out = dir / "out";
+  const test::RunResult r = test::run_command(std::string(MOMP_BINARY) + " produce " + test::quoted(config) +
+                                              " --text 'Morgen regnet es im Norden, xyzzy!' --out " +
+                                              test::quoted(out) + " --max-frames 40 2>&1");
+  INFO(r.output);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.output, Catch::Contains("unknown words") && Catch::Contains(" xyzzy"));
+  CHECK_THAT(r.output, Catch::Contains("morgen regnet es im norden xyzzy ."));
+
+  // The PT files read back through the loader.
+  LoadOptions lo;
+  lo.src = "text";
+  const Split back = load_pt_split("produced", out + "/produced", lo);
+  REQUIRE(back.sequences.size() == 1);
+  const Sequence& q = back.sequences[0];
+  CHECK(q.text == "morgen regnet es im norden xyzzy .");
+  REQUIRE(q.frames >= 1);
+  CHECK(q.frames <= 40);
+
+  // alpha.csv: a header of 3 experts, one row per frame, each row on the simplex.
+  std::istringstream csv(read_text(out + "/alpha.csv"));
+  std::string line;
+  REQUIRE(std::getline(csv, line));
+  CHECK(line == "expert_0,expert_1,expert_2");
+  size_t rows = 0;
+  while (std::getline(csv, line)) {
+    ++rows;
+    double sum = 0.0;
+    std::istringstream cells(line);
+    for (std::string cell; std::getline(cells, cell, ',');) sum += std::stod(cell);
+    CHECK(sum == Approx(1.0).margin(1e-4));
+  }
+  CHECK(rows == q.frames);
+
+  const render::VideoInfo video = render::read_video_info(out + "/produced.mp4");
+  CHECK(video.frames == q.frames);
+  CHECK(video.width == 650);
+  CHECK(video.height == 650);
+  const render::Image alpha = render::read_image(out + "/alpha.png");
+  CHECK(alpha.width == 960);
+  const render::Image strip = render::read_image(out + "/strip.png");
+  CHECK(strip.height == 325);
+  CHECK(strip.width % 325 == 0);
+  CHECK((size_t)(strip.width / 325) == (q.frames + ((q.frames + 9) / 10) - 1) / ((q.frames + 9) / 10));
+
+  // The run's own training curves plot from the trainer's validations.jsonl.
+  render::plot_training_curves_png(dir / "curves.png", run_dir_of(config) + "/validations.jsonl");
+  CHECK(render::read_image(dir / "curves.png").height == 720);
+
+  // A second produce into its own output replaces it whole.
+  const test::RunResult again =
+      test::run_command(std::string(MOMP_BINARY) + " produce " + test::quoted(config) +
+                        " --text 'morgen sonne' --out " + test::quoted(out) + " --max-frames 5 2>&1");
+  INFO(again.output);
+  CHECK(again.status == 0);
+  CHECK(load_pt_split("produced", out + "/produced", lo).sequences[0].text == "morgen sonne .");
+}
+
+TEST_CASE("render: momp produce refuses a foreign output directory and the wrong kind of input",
+          "[render][produce]") {
+  const std::string config = tiny_run_config();
+  TempDir dir("refuse");
+  const std::string out = dir / "out";
+  fs::create_directories(out);
+  { std::ofstream(out + "/notes.txt") << "mine\n"; }
+  const std::string base = std::string(MOMP_BINARY) + " produce " + test::quoted(config) + " --out " +
+                           test::quoted(out) + " --max-frames 5 ";
+  const test::RunResult foreign = test::run_command(base + "--text 'morgen sonne' 2>&1");
+  INFO(foreign.output);
+  CHECK(foreign.status != 0);
+  CHECK_THAT(foreign.output, Catch::Contains(out) && Catch::Contains("--force"));
+  CHECK(read_text(out + "/notes.txt") == "mine\n");
+  CHECK_FALSE(fs::exists(out + "/produced.skels"));
+
+  const test::RunResult gloss = test::run_command(base + "--gloss 'MORGEN SONNE' 2>&1");
+  INFO(gloss.output);
+  CHECK(gloss.status == 2);
+  CHECK_THAT(gloss.output, Catch::Contains("data.src") && Catch::Contains("--text"));
+
+  const test::RunResult forced = test::run_command(base + "--text 'morgen sonne' --force 2>&1");
+  INFO(forced.output);
+  CHECK(forced.status == 0);
+  CHECK_FALSE(fs::exists(out + "/notes.txt"));
+  CHECK(fs::exists(out + "/produced.skels"));
 }
