@@ -189,6 +189,7 @@ void plot_training_curves_png(const std::string& path, const std::string& valida
   const std::string dat = quoted(scratch.path("curves.dat"));
   s << preamble(scratch, 960, terms.empty() ? 400 : 720) << "set multiplot layout " << (terms.empty() ? 1 : 2)
     << ",1 title " << quoted("training curves: " + validations_jsonl) << "\n"
+    << "set lmargin at screen 0.09\nset rmargin at screen 0.80\n"
     << "set xlabel 'step'\nset ylabel 'dev DTW-MJE'\nset key off\n"
     << "plot " << dat << " using 1:2 with linespoints lw 2 pt 7 lc rgb '#1f77b4'\n";
   if (!terms.empty()) {
