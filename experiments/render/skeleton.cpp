@@ -1,14 +1,7 @@
 // The skeleton drawing of the Progressive Transformers code (plot_videos.py `draw_frame_2D`,
 // `getSkeletalModelStructure`, `get_bone_colour`; docs/rendering.md): the bone list with the
 // wrists left out, PT's colour per bone group, its scale, offset and skip rule.
-#include <cerrno>
 #include <cmath>
-#include <cstring>
-#include <filesystem>
-#include <fstream>
-#include <sstream>
-
-#include <stdlib.h>
 
 #include <opencv2/imgproc.hpp>
 
@@ -19,8 +12,6 @@
 namespace momp::render {
 
 namespace {
-
-namespace fs = std::filesystem;
 
 /// Colour groups of PT's get_bone_colour, in BGR: the head, the shoulders, each arm's upper and
 /// lower part, and one colour per finger (the palm bone to the finger's base and its chain).
@@ -154,30 +145,6 @@ size_t frame_count(const std::vector<float>& values, const std::string& what) {
   MOMP_REQUIRE(values.size() % kFrameValues == 0, ShapeError,
                what << ": " << values.size() << " values are not whole frames of " << kFrameValues);
   return values.size() / kFrameValues;
-}
-
-ScratchDir::ScratchDir(const std::string& tag) {
-  std::string pattern = (fs::temp_directory_path() / ("momp-render-" + tag + "-XXXXXX")).string();
-  std::vector<char> buf(pattern.begin(), pattern.end());
-  buf.push_back('\0');
-  MOMP_REQUIRE(::mkdtemp(buf.data()) != nullptr, Error,
-               pattern << ": cannot create a scratch directory: " << std::strerror(errno));
-  dir_ = buf.data();
-}
-
-ScratchDir::~ScratchDir() {
-  std::error_code ec;
-  fs::remove_all(dir_, ec);
-}
-
-std::string ScratchDir::path(const std::string& name) const { return (fs::path(dir_) / name).string(); }
-
-std::string read_file_bytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  MOMP_REQUIRE(in, Error, path << ": cannot be read");
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
 }
 
 }  // namespace momp::render
