@@ -8,6 +8,7 @@
 // loader), alpha.csv and alpha.png when the model is a mixture, produced.mp4 and strip.png. DIR
 // is written whole through a OneShotOutputDir (docs/outputs.md): a non-empty DIR that momp
 // produce did not write is refused unless --force.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -84,9 +85,9 @@ int run_produce(const ProduceArgs& a) {
   if (given_text == !a.gloss.empty()) throw Error("momp produce: give exactly one of --text and --gloss");
   const std::string given = given_text ? "text" : "gloss";
   if (given != data.src)
-    root.section("data").fail("src", "the run translates from " + data.src + " (a " +
-                                         (data.src == "text" ? "text" : "gloss") + "-to-pose model), but --" +
-                                         given + " was given; pass --" + data.src);
+    root.section("data").fail("src", "the run translates from " + data.src + " (a " + data.src +
+                                         "-to-pose model), but --" + given + " was given; pass --" +
+                                         data.src);
 
   // Locks DIR and refuses a foreign one before the model is loaded.
   OneShotOutputDir out(a.out, a.force, "produce");
