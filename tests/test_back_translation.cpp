@@ -207,3 +207,41 @@ TEST_CASE("back-translation: its BLEU and ROUGE-L are momp score's on the same l
     CHECK(printed.at("BLEU-" + std::to_string(n + 1)) == Approx(s.bleu[n]).margin(0.005));
   CHECK(printed.at("ROUGE-L") == Approx(s.rouge_l).margin(0.005));
 }
+
+TEST_CASE("back-translation: momp test reads a pose model's poses back and refuses a low ceiling",
+          "[bt][slow]") {
+  TempDir tmp("bt-momp-test");
+  const std::string& c = tiny_corpus();
+  std::ofstream cfg(tmp / "pt.yaml");
+  cfg << "data: {src: text, train: " << c << "/train, dev: " << c << "/dev, test: " << c << "/test}\n"
+      << "model:\n  type: progressive_transformer\n"
+      << "  encoder: {num_layers: 1, num_heads: 2, hidden_size: 32, ff_size: 64}\n"
+      << "  decoder: {num_layers: 1, num_heads: 2, hidden_size: 32, ff_size: 64}\n"
+      << "training: {model_dir: " << (tmp / "run") << ", batch_size: 8, max_steps: 6, validation_freq: 6, "
+      << "validation_sentences: 4, logging_freq: 3, diagnose_gradients: false}\n"
+      << "testing: {bt_model: " << trained_translator() << "}\n";
+  cfg.close();
+  train(ConfigNode::load_file(tmp / "pt.yaml"));
+  const std::string test = std::string(MOMP_BINARY) + " test " + test::quoted(tmp / "pt.yaml");
+  // Four unseen dev sentences are beyond an evaluator trained on 24: no floor for the first run.
+  const auto ok = test::run_command(test + " --set testing.bt_bleu4_floor=0 2>&1");
+  INFO(ok.output);
+  REQUIRE(ok.status == 0);
+  CHECK(ok.output.find("ground truth (ceiling)") != std::string::npos);
+  std::ifstream in(tmp / "run/test_best.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  for (const char* split : {"dev", "test"}) {
+    CHECK(j.at(split).at("bt_ground_truth").at("sentences").get<size_t>() == 4);
+    for (const char* timing : {"gt", "free"}) {
+      const nlohmann::json& bt = j.at(split).at(timing).at("bt");
+      CHECK(bt.at("sentences").get<size_t>() == 4);
+      CHECK(bt.contains("rouge_l"));
+      CHECK(bt.contains("wer"));
+    }
+  }
+  // A floor above the ceiling: the scores are printed, and the result refused with exit 4.
+  const auto refused = test::run_command(test + " --set testing.bt_bleu4_floor=101 2>&1");
+  INFO(refused.output);
+  CHECK(refused.status == 4);
+  CHECK(refused.output.find("below testing.bt_bleu4_floor") != std::string::npos);
+}

@@ -289,8 +289,9 @@ Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& opt
   s.say("data: " + s.task->data_summary());
   std::string groups_line = "parameters:";
   for (const auto& g : groups.all())
-    groups_line += " " + g->name() + " " + std::to_string(g->count()) + " (lr " +
-                   short_number(s.adam->lr(g->name())) + ")";
+    groups_line +=
+        " " + g->name() + " " + std::to_string(g->count()) +
+        (g->trainable() ? " (lr " + short_number(s.adam->lr(g->name())) + ")" : " (buffers, not trained)");
   s.say(groups_line);
   s.say("stage: " + s.stage->describe());
   // Throughput is measured over whole cycles (F, F, F, G): the logging window is rounded up.
