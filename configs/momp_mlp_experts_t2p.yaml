@@ -143,3 +143,12 @@ training:
   logging_freq: 100
   model_dir: runs/momp_mlp_experts_t2p
   keep_last_ckpts: 3
+
+testing:
+  # The back-translation evaluator's run directory (`momp train configs/bt_eval.yaml` writes
+  # it): `momp test` reads the produced poses back into text with it and prints BLEU-1..4,
+  # ROUGE-L and WER beside its reading of the ground truth (docs/evaluation.md). Default: none.
+  bt_model: runs/bt_eval
+  # `momp test` exits 4 when the evaluator reads the ground-truth dev poses below this BLEU-4.
+  # Default 10.
+  bt_bleu4_floor: 10
