@@ -3,6 +3,7 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 namespace momp {
@@ -18,5 +19,12 @@ class HostRng {
  private:
   uint64_t state_;
 };
+
+/// Fisher-Yates shuffle of `v` drawing from `rng`: the same order on every platform (unlike
+/// std::shuffle, whose algorithm the standard leaves open).
+template <class T>
+void shuffle_with(std::vector<T>& v, HostRng& rng) {
+  for (size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[rng.next() % i]);
+}
 
 }  // namespace momp

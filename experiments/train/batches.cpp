@@ -12,11 +12,6 @@ namespace {
 
 constexpr size_t kPoolBatches = 100;  // PT's (torchtext's) pool of 100 batches
 
-template <class T>
-void shuffle_with(std::vector<T>& v, HostRng& rng) {
-  for (size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[rng.next() % i]);
-}
-
 }  // namespace
 
 TrainBatches::TrainBatches(std::vector<size_t> src_lengths, size_t batch_size, uint64_t seed, bool shuffle)
