@@ -22,46 +22,15 @@
 #include "experiments/train/trainer.hpp"
 #include "tests/test_device.hpp"
 #include "tests/test_support.hpp"
+#include "tests/tiny_corpus.hpp"
 
 using namespace momp;
+using momp::test::TempDir;
 using momp::test::test_device;
+using momp::test::tiny_corpus;
 namespace fs = std::filesystem;
 
 namespace {
-
-/// A temporary directory removed at the end of the test.
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string& tag) {
-    path = fs::temp_directory_path() / ("momp-train-" + tag + "-" + std::to_string(::getpid()));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  std::string operator/(const std::string& name) const { return (path / name).string(); }
-};
-
-/// 24 train / 4 dev / 4 test synth-quickstart sentences, rendered once per process.
-const std::string& tiny_corpus() {
-  static const std::string dir = [] {
-    const fs::path d = fs::temp_directory_path() / ("momp-train-corpus-" + std::to_string(::getpid()));
-    fs::remove_all(d);
-    const std::string cmd = std::string(MOMP_BINARY) + " synth " + MOMP_SOURCE_DIR +
-                            "/configs/synth_quickstart.yaml --out " + d.string() +
-                            " --set synth.sizes.train=24 --set synth.sizes.dev=4 --set synth.sizes.test=4 "
-                            "--set synth.threads=1 >/dev/null 2>&1";
-    REQUIRE(std::system(cmd.c_str()) == 0);
-    std::atexit([] {
-      std::error_code ec;
-      fs::remove_all(fs::temp_directory_path() / ("momp-train-corpus-" + std::to_string(::getpid())), ec);
-    });
-    return d.string();
-  }();
-  return dir;
-}
 
 const char* kMompModel = R"(
 model:
