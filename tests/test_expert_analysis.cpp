@@ -1,11 +1,12 @@
 // Expert analysis (experiments/eval/expert_analysis.hpp, docs/evaluation.md): entropy, NMI and
 // purity on hand-computed and random labellings, usage figures, the frame-label alignment of
-// recorded alpha, the deactivation study's scorer path, and exactly which frames a deactivated
-// expert changes in argmax mode on a teacher-forced r.
+// recorded alpha, the deactivation study's scorer path, exactly which frames a deactivated
+// expert changes in argmax mode on a teacher-forced r, and `momp test --experts` on a tiny run.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <numeric>
 
 #include <nlohmann/json.hpp>
@@ -14,11 +15,13 @@
 #include "experiments/data/data_config.hpp"
 #include "experiments/data/run_vocabularies.hpp"
 #include "experiments/eval/expert_analysis.hpp"
+#include "experiments/train/trainer.hpp"
 #include "tests/test_device.hpp"
 #include "tests/test_support.hpp"
 #include "tests/tiny_corpus.hpp"
 
 using namespace momp;
+using momp::test::TempDir;
 using momp::test::test_device;
 using momp::test::tiny_corpus;
 
@@ -326,4 +329,59 @@ TEST_CASE("deactivation study: each expert masked in turn, its DTW change, the s
   CHECK(m.experts[1].expert == 2);
   CHECK(m.scores.empty());
   CHECK(m.experts[0].scores.empty());
+}
+
+TEST_CASE("momp test --experts writes experts_best.json with the figures, refuses a model without a mixture",
+          "[experts][cli]") {
+  TempDir dir("experts");
+  auto config = [&](const std::string& name, const std::string& model) {
+    const std::string& c = tiny_corpus();
+    const std::string path = dir / (name + ".yaml");
+    std::ofstream(path) << "data: {src: text, train: " << c << "/train, dev: " << c << "/dev, test: " << c
+                        << "/test}\n"
+                        << model << "training:\n  model_dir: " << (dir / name) << "\n  batch_size: 8\n"
+                        << "  validation_sentences: 4\n  max_steps: 4\n  validation_freq: 4\n";
+    TrainOptions o;
+    o.log = nullptr;
+    Trainer(test_device(), ConfigNode::load_file(path), o).run();
+    return path;
+  };
+  const std::string mixture = config("momp", tiny_momp_yaml("blend"));
+  const auto r = momp::test::run_command(std::string(MOMP_BINARY) + " test " + momp::test::quoted(mixture) +
+                                         " --experts 2>&1");
+  INFO(r.output);
+  REQUIRE(r.status == 0);
+  CHECK(r.output.find("argmax expert vs primitive") != std::string::npos);
+  std::ifstream in(dir / "momp/experts_best.json");
+  REQUIRE(in);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  for (const char* key : {"checkpoint", "step", "split", "timing", "experts", "sequences", "frames", "usage",
+                          "agreement", "deactivation"})
+    CHECK(j.contains(key));
+  CHECK(j.at("split") == "dev");
+  CHECK(j.at("experts") == 3);
+  const std::vector<double> usage = j.at("usage").at("mean_alpha");
+  REQUIRE(usage.size() == 3);
+  CHECK(std::accumulate(usage.begin(), usage.end(), 0.0) == Approx(1.0).epsilon(1e-5));
+  const std::vector<double> share = j.at("usage").at("argmax_share");
+  CHECK(std::accumulate(share.begin(), share.end(), 0.0) == Approx(1.0));
+  const nlohmann::json& agree = j.at("agreement");
+  for (const char* side : {"argmax_expert_vs_primitive", "shuffled_labels"}) {
+    const double nmi = agree.at(side).at("nmi"), purity = agree.at(side).at("purity");
+    CHECK((nmi >= 0.0 && nmi <= 1.0));
+    CHECK((purity > 0.0 && purity <= 1.0));
+  }
+  CHECK(j.at("deactivation").at("experts").size() == 3);
+  CHECK(j.at("deactivation").contains("mean_dtw_change"));
+
+  const std::string pt = config("pt",
+                                "model:\n  type: progressive_transformer\n"
+                                "  encoder: {num_layers: 1, num_heads: 2, hidden_size: 8, ff_size: 12}\n"
+                                "  decoder: {num_layers: 1, num_heads: 2, hidden_size: 8, ff_size: 12}\n");
+  const auto e = momp::test::run_command(std::string(MOMP_BINARY) + " test " + momp::test::quoted(pt) +
+                                         " --experts 2>&1");
+  INFO(e.output);
+  CHECK(e.status != 0);
+  CHECK(e.output.find("mixture of motion primitives") != std::string::npos);
+  CHECK(e.output.find("DTW-MJE") == std::string::npos);  // refused before the table's decodes
 }

@@ -2,7 +2,9 @@
 // best.ckpt unless --ckpt) on the dev and test splits in both timing modes (docs/design.md,
 // Inference and evaluation), beside the mean-pose baseline, printed and written as
 // <model_dir>/test_<checkpoint>.json. --require-ratio R exits 3 unless the dev DTW (gt timing)
-// is at most R times the mean-pose baseline's.
+// is at most R times the mean-pose baseline's. --experts adds the expert analysis of a mixture
+// (experiments/eval/expert_analysis.hpp, docs/evaluation.md) on one split (--experts-split,
+// default dev), printed and written as <model_dir>/experts_<checkpoint>.json.
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -14,6 +16,7 @@
 #include "core/atomic_output.hpp"
 #include "experiments/app/command.hpp"
 #include "experiments/data/data_config.hpp"
+#include "experiments/eval/expert_analysis.hpp"
 #include "experiments/eval/pose_eval.hpp"
 #include "experiments/train/trained_model.hpp"
 
@@ -27,6 +30,8 @@ struct TestArgs {
   std::vector<std::string> overrides;
   size_t batch_size = 32;
   double require_ratio = 0.0;
+  bool experts = false;
+  std::string experts_split = "dev";
 };
 
 constexpr int kExitAboveRatio = 3;
@@ -40,6 +45,13 @@ int run_test(const TestArgs& a) {
   const Split train = data.load("train");
   const std::vector<float> mean = mean_frame(train);
   const MixtureRun run = m.built.model->default_run();
+  const std::string ckpt_stem = fs::path(m.checkpoint).stem().string();
+  std::unique_ptr<Split> experts_split;
+  if (a.experts) {
+    // Checked before the table: a model without a mixture fails here, not after the decodes.
+    experts_split = std::make_unique<Split>(data.load(a.experts_split));
+    mixture_experts(device, *m.built.model, run, encode_split(*experts_split, m.vocabs, data.src));
+  }
 
   nlohmann::json out;
   out["checkpoint"] = m.checkpoint;
@@ -66,10 +78,22 @@ int run_test(const TestArgs& a) {
                   r.dtw / baseline, r.seconds);
     }
   }
-  const std::string path =
-      (fs::path(m.run_dir) / ("test_" + fs::path(m.checkpoint).stem().string() + ".json")).string();
+  const std::string path = (fs::path(m.run_dir) / ("test_" + ckpt_stem + ".json")).string();
   write_file_atomic(path, out.dump(2) + "\n");
   std::printf("wrote %s\n", path.c_str());
+  if (a.experts) {
+    ExpertAnalysisOptions eo;
+    eo.eval.batch_size = a.batch_size;
+    const ExpertAnalysis analysis =
+        analyse_experts(device, *m.built.model, run, encode_split(*experts_split, m.vocabs, data.src), eo);
+    nlohmann::json ej = to_json(analysis);
+    ej["checkpoint"] = m.checkpoint;
+    ej["step"] = out["step"];
+    ej["config"] = a.config;
+    const std::string epath = (fs::path(m.run_dir) / ("experts_" + ckpt_stem + ".json")).string();
+    write_file_atomic(epath, ej.dump(2) + "\n");
+    std::printf("%swrote %s\n", format_expert_table(analysis).c_str(), epath.c_str());
+  }
   if (a.require_ratio > 0) {
     const double ratio = out["dev"]["gt"]["dtw"].get<double>() / out["dev"]["mean_pose_dtw"].get<double>();
     const bool ok = ratio <= a.require_ratio;
@@ -91,6 +115,11 @@ std::function<int()> setup_test(CLI::App& sub) {
          "--require-ratio", a->require_ratio,
          "exit 3 unless dev DTW (gt timing) <= this x the mean-pose baseline's (the quickstart's check)")
       ->check(CLI::PositiveNumber);
+  sub.add_flag("--experts", a->experts,
+               "also analyse the mixture's experts (usage, agreement with .prims, deactivation) into "
+               "experts_<checkpoint>.json");
+  sub.add_option("--experts-split", a->experts_split, "the split --experts analyses (default dev)")
+      ->check(CLI::IsMember({"train", "dev", "test"}));
   return [a] { return run_test(*a); };
 }
 
