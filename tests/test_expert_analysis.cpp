@@ -373,6 +373,17 @@ TEST_CASE("momp test --experts writes experts_best.json with the figures, refuse
   }
   CHECK(j.at("deactivation").at("experts").size() == 3);
   CHECK(j.at("deactivation").contains("mean_dtw_change"));
+  // The trainer's validation line reports the same usage figures on teacher-forced dev frames.
+  std::ifstream validations(dir / "momp/validations.jsonl");
+  std::string last;
+  for (std::string l; std::getline(validations, l);) last = l;
+  REQUIRE(!last.empty());
+  const nlohmann::json v = nlohmann::json::parse(last);
+  const std::vector<double> tf_usage = v.at("expert_usage"), tf_share = v.at("expert_argmax_share");
+  REQUIRE(tf_usage.size() == 3);
+  CHECK(std::accumulate(tf_usage.begin(), tf_usage.end(), 0.0) == Approx(1.0).epsilon(1e-5));
+  CHECK(std::accumulate(tf_share.begin(), tf_share.end(), 0.0) == Approx(1.0));
+  CHECK((v.at("alpha_max_mean").get<double>() >= 1.0 / 3 && v.at("alpha_max_mean").get<double>() <= 1.0));
 
   const std::string pt = config("pt",
                                 "model:\n  type: progressive_transformer\n"

@@ -24,6 +24,7 @@
 #include "core/optim.hpp"
 #include "experiments/data/data_config.hpp"
 #include "experiments/data/run_vocabularies.hpp"
+#include "experiments/eval/expert_analysis.hpp"
 #include "experiments/eval/pose_eval.hpp"
 #include "experiments/train/batches.hpp"
 #include "experiments/train/objective.hpp"
@@ -431,9 +432,8 @@ TrainResult Trainer::run() {
     tape.set_recording(false);
     const MixtureRun run = model.default_run();
     std::map<std::string, double> dev_terms;
-    std::vector<double> usage, chosen;
-    double max_alpha = 0.0;
-    size_t alpha_frames = 0, sentences = 0;
+    AlphaFrames alpha_frames;  // the valid dev frames' alpha, teacher-forced
+    size_t sentences = 0;
     const size_t n_dev = s.cfg.validation_sentences == 0
                              ? s.dev.sequences.size()
                              : std::min(s.cfg.validation_sentences, s.dev.sequences.size());
@@ -451,27 +451,20 @@ TrainResult Trainer::run() {
         const size_t T = a.dim(1), K = a.dim(2);
         std::vector<float> alpha = a.to_host();
         std::vector<int32_t> len = b.model.trg_lengths.to_host_i32();
-        usage.resize(K, 0.0);
-        chosen.resize(K, 0.0);
-        for (size_t bi = 0; bi < len.size(); ++bi)
-          for (size_t t = 0; t < (size_t)len[bi]; ++t) {
-            const float* row = alpha.data() + (bi * T + t) * K;
-            const size_t top = (size_t)(std::max_element(row, row + K) - row);
-            for (size_t k = 0; k < K; ++k) usage[k] += row[k];
-            chosen[top] += 1.0;
-            max_alpha += row[top];
-            ++alpha_frames;
-          }
+        alpha_frames.experts = K;
+        for (size_t bi = 0; bi < len.size(); ++bi) {
+          const float* first_row = alpha.data() + bi * T * K;
+          alpha_frames.alpha.insert(alpha_frames.alpha.end(), first_row, first_row + (size_t)len[bi] * K);
+        }
       }
       tape.clear();
     }
     for (const auto& kv : dev_terms) line["dev"][kv.first] = kv.second / (double)sentences;
-    if (alpha_frames > 0) {
-      for (auto& u : usage) u /= (double)alpha_frames;
-      for (auto& c : chosen) c /= (double)alpha_frames;
-      line["expert_usage"] = usage;          // mean alpha per expert over valid dev frames
-      line["expert_argmax_share"] = chosen;  // share of frames where the expert has the top alpha
-      line["alpha_max_mean"] = max_alpha / (double)alpha_frames;  // 1: one-hot, 1/K: uniform
+    if (alpha_frames.frames() > 0) {
+      const ExpertUsage usage = expert_usage(alpha_frames);
+      line["expert_usage"] = usage.mean_alpha;           // mean alpha per expert over valid dev frames
+      line["expert_argmax_share"] = usage.argmax_share;  // share of frames where the expert has the top alpha
+      line["alpha_max_mean"] = usage.max_alpha_mean;     // 1: one-hot, 1/K: uniform
     }
     PoseEvalOptions eo;
     eo.batch_size = s.cfg.batch_size;
