@@ -55,11 +55,11 @@ struct TinyDev {
   RunVocabularies vocabs;
   EncodedSplit enc;
   BuiltModel built;
-  explicit TinyDev(const std::string& model_yaml)
-      : root(ConfigNode::load_string("data: {src: text, train: " + tiny_corpus() +
-                                         "/train, dev: " + tiny_corpus() + "/dev, test: " + tiny_corpus() +
-                                         "/test}\n" + model_yaml,
-                                     "tiny.yaml")),
+  explicit TinyDev(const std::string& model_yaml, int skip_frames = 1)
+      : root(ConfigNode::load_string(
+            "data: {src: text, train: " + tiny_corpus() + "/train, dev: " + tiny_corpus() + "/dev, test: " +
+                tiny_corpus() + "/test, skip_frames: " + std::to_string(skip_frames) + "}\n" + model_yaml,
+            "tiny.yaml")),
         data(DataConfig::from_config(root)),
         train(data.load("train")),
         dev(data.load("dev")),
@@ -266,6 +266,14 @@ TEST_CASE("recorded alpha: one row per predicted frame, labelled with the ground
       INFO("sequence " << b << ", expert " << k);
       CHECK(f.alpha[first_row[b] * 3 + k] == Approx(tf_alpha[b * tf.dim(1) * 3 + k]).margin(1e-5));
     }
+  // With skip_frames 2 the kept frames are 0, 2, 4, ...: position t produces kept frame t + 1,
+  // ground-truth frame 2 (t + 1) of the full-rate labels.
+  TinyDev skipped(tiny_momp_yaml("blend"), 2);
+  const AlphaFrames f2 = record_alpha(test_device(), *skipped.built.model, run, skipped.enc, o);
+  std::vector<int> expected2;
+  for (const Sequence& q : t.dev.sequences)
+    for (size_t frame = 2; frame < q.frames; frame += 2) expected2.push_back(q.prim[frame]);
+  CHECK(f2.primitive == expected2);
   // Without a mixture there is no analysis, and the error says why.
   TinyDev pt(
       "model:\n  type: progressive_transformer\n  encoder: {num_layers: 1, num_heads: 2, hidden_size: 8, "
