@@ -1,12 +1,13 @@
-// `momp describe CONFIG`: the model's module tree with parameter counts per module and in
-// total. Reads the data: section only for the vocabulary sizes (train's skeleton values are
-// counted for the length filter, not parsed; nothing when both vocabulary files are set) and
-// model:.
+// `momp describe CONFIG`: the model's module tree (a pose model's or the back-translation
+// evaluator's) with parameter counts per module and in total. Reads the data: section only for the vocabulary
+// sizes (train's skeleton values are counted for the length filter, not parsed; nothing when both vocabulary
+// files are set) and model:.
 #include <cstdio>
 
 #include "experiments/data/corpus.hpp"
 #include "experiments/app/command.hpp"
 #include "experiments/data/run_vocabularies.hpp"
+#include "experiments/eval/back_translation.hpp"
 #include "layers/model.hpp"
 
 namespace momp {
@@ -22,14 +23,26 @@ std::function<int()> setup_describe(CLI::App& sub) {
     for (const auto& s : *sets) root.apply_override(s);
     DataConfig data = DataConfig::from_config(root);
     RunVocabularies vocabs = load_run_vocabularies(data);
-    BuiltModel built =
-        build_model(root.section("model"), {vocabs.source.size(), vocabs.gloss.size(), kFrameValues});
-    std::printf("config: %s\nvocabularies: source %zu, gloss %zu (%s)\n\n", config->c_str(),
-                vocabs.source.size(), vocabs.gloss.size(), vocabs.origin.c_str());
+    // A back-translation evaluator reads poses and writes the source vocabulary's text.
+    const ConfigNode model = root.section("model");
+    const bool translator = is_translator(model);
+    std::unique_ptr<ParamGroups> groups;
+    std::unique_ptr<Layer> tree;
+    if (translator) {
+      BuiltTranslator b = build_translator(model, translator_sizes(vocabs));
+      groups = std::move(b.groups), tree = std::move(b.model);
+    } else {
+      BuiltModel b = build_model(model, {vocabs.source.size(), vocabs.gloss.size(), kFrameValues});
+      groups = std::move(b.groups), tree = std::move(b.model);
+    }
+    std::printf("config: %s\nvocabularies: %s %zu, gloss %zu (%s)\n\n", config->c_str(),
+                translator ? "text (written)" : "source", vocabs.source.size(), vocabs.gloss.size(),
+                vocabs.origin.c_str());
     std::printf("%-48s %12s  %s\n", "module (type)", "parameters", "options");
-    std::printf("%s", describe_tree(*built.model).c_str());
+    std::printf("%s", describe_tree(*tree).c_str());
     std::printf("parameter groups:");
-    for (const auto& g : built.groups->all()) std::printf(" %s %zu", g->name().c_str(), g->count());
+    for (const auto& g : groups->all())
+      std::printf(" %s %zu%s", g->name().c_str(), g->count(), g->trainable() ? "" : " (buffers)");
     std::printf("\n");
     return 0;
   };
