@@ -67,6 +67,10 @@ struct BuiltModel {
   std::unique_ptr<Model> model;
 };
 
+/// The LayerBuild a model's root is built with: every group in `groups`, declarations into
+/// "main" first, the data's sizes.
+LayerBuild root_build(ParamGroups& groups, const ModelSizes& sizes);
+
 /// Builds the model of a `model:` section. With a device the parameter groups are allocated and
 /// initialised (group i from seed + i, in the order the layers created them); without one
 /// (describe) nothing is allocated.

@@ -102,17 +102,22 @@ const LayerRegistrar<Model> register_pose_model = register_preset(
 
 }  // namespace
 
+LayerBuild root_build(ParamGroups& groups, const ModelSizes& sizes) {
+  LayerBuild build;
+  build.groups = &groups;
+  build.group = &groups.get("main");
+  build.src_vocab = sizes.src_vocab;
+  build.gloss_vocab = sizes.gloss_vocab;
+  build.frame_size = sizes.frame_size;
+  return build;
+}
+
 BuiltModel build_model(const ConfigNode& model_section, const ModelSizes& sizes, Device* device,
                        uint64_t seed) {
   MOMP_CHECK(sizes.frame_size > 0, "build_model: the frame size is not set");
   BuiltModel built;
   built.groups = std::make_unique<ParamGroups>();
-  LayerBuild build;
-  build.groups = built.groups.get();
-  build.group = &built.groups->get("main");
-  build.src_vocab = sizes.src_vocab;
-  build.gloss_vocab = sizes.gloss_vocab;
-  build.frame_size = sizes.frame_size;
+  LayerBuild build = root_build(*built.groups, sizes);
   built.model = build_layer_as<Model>(model_section, {}, build, "");
   if (device) built.groups->finalize(*device, seed);
   return built;

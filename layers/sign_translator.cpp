@@ -116,12 +116,7 @@ BuiltTranslator build_translator(const ConfigNode& model_section, const ModelSiz
   MOMP_CHECK(sizes.frame_size > 0, "build_translator: the frame size is not set");
   BuiltTranslator built;
   built.groups = std::make_unique<ParamGroups>();
-  LayerBuild build;
-  build.groups = built.groups.get();
-  build.group = &built.groups->get("main");
-  build.src_vocab = sizes.src_vocab;
-  build.gloss_vocab = sizes.gloss_vocab;
-  build.frame_size = sizes.frame_size;
+  LayerBuild build = root_build(*built.groups, sizes);
   built.model = build_layer_as<SignTranslator>(model_section, {}, build, "");
   if (device) built.groups->finalize(*device, seed);
   return built;

@@ -176,6 +176,7 @@ TEST_CASE("the registry holds exactly the layer types the docs list, per role", 
                                              "model:progressive_transformer",
                                              "pose_head:linear",
                                              "pose_head:mdn",
-                                             "pose_head:motion_primitives"};
+                                             "pose_head:motion_primitives",
+                                             "translator:sign_language_transformer"};
   CHECK(got == expected);
 }
