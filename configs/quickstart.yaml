@@ -41,3 +41,14 @@ training:
   validation_sentences: 64
   logging_freq: 100
   model_dir: runs/quickstart/run
+
+testing:
+  # The back-translation evaluator that reads the produced poses back into text: the run
+  # directory of configs/bt_quickstart.yaml (experiments/quickstart.sh trains it first; with
+  # --out it sets this key to <out>/bt). momp test prints BLEU-1..4, ROUGE-L and WER of the
+  # produced poses beside the evaluator's score on the ground-truth poses (the ceiling).
+  bt_model: runs/quickstart/bt
+  # momp test exits 4 when the evaluator's dev ceiling is below this BLEU-4 (default 10), and the
+  # quickstart fails. Measured here: configs/bt_quickstart.yaml reads the dev poses at BLEU-4
+  # 96.48 (README, Quickstart), so 80 leaves a wide margin and still catches a broken evaluator.
+  bt_bleu4_floor: 80

@@ -39,3 +39,11 @@ training:
   logging_freq: 200
   diagnose_gradients: false
   model_dir: runs/quickstart-tiny/run
+
+testing:
+  # The back-translation evaluator (configs/bt_quickstart_tiny.yaml's run directory; with
+  # --out experiments/quickstart.sh sets this key to <out>/bt) and the BLEU-4 its dev ceiling
+  # must reach, else momp test exits 4 (keys as in configs/quickstart.yaml). Measured here: a
+  # dev ceiling of BLEU-4 73.65 (500 steps, 64 dev sentences), so the floor is 50.
+  bt_model: runs/quickstart-tiny/bt
+  bt_bleu4_floor: 50
