@@ -171,9 +171,10 @@ TEST_CASE("momp describe prints the total the formula gives for the real vocabul
   CHECK(out.find(std::to_string(expected)) != std::string::npos);
 }
 
-TEST_CASE("every shipped config with a model: section builds (build_model or build_translator), its "
-          "training: fits",
-          "[models]") {
+TEST_CASE(
+    "every shipped config with a model: section builds (build_model or build_translator), its "
+    "training: fits",
+    "[models]") {
   namespace fs = std::filesystem;
   size_t built_models = 0, trained = 0;
   for (const auto& entry : fs::directory_iterator(std::string(MOMP_SOURCE_DIR) + "/configs")) {
