@@ -1,8 +1,10 @@
 # The quickstart (README, experiments/quickstart.sh): a small MOMP text-to-pose model trained
 # with the paper's BCD schedule on synth-quickstart, the corpus momp renders from its built-in
 # weather grammar. On 2 cores it trains in a few minutes and must end at most 0.8x the
-# mean-pose baseline's dev DTW (gt timing).
+# mean-pose baseline's dev DTW (gt timing); its produced poses are read back into text by the
+# quickstart's evaluator (configs/bt_quickstart.yaml; testing: below).
 #   momp synth configs/quickstart.yaml --out runs/quickstart/data   # or: the script does it all
+#   momp train configs/bt_quickstart.yaml                           # the evaluator
 #   momp train configs/quickstart.yaml
 #   momp test configs/quickstart.yaml --require-ratio 0.8
 # The keys are those of configs/momp_t2p.yaml (commented there); sizes are smaller here.

@@ -1,7 +1,9 @@
 # The quickstart's tiny variant (`bash experiments/quickstart.sh --tiny`, run by CI as a ctest):
 # configs/quickstart.yaml with 600 training sentences, half the widths, batch 16 and 2400
-# steps: under 2 minutes on 2 cores, and the same check (dev DTW at most 0.8x the mean-pose
-# baseline's, gt timing). The keys are commented in configs/momp_t2p.yaml.
+# steps (README, Quickstart, for the measured times), and the same checks (dev DTW at most 0.8x
+# the mean-pose baseline's, gt timing; the dev ceiling of its evaluator,
+# configs/bt_quickstart_tiny.yaml, at least testing.bt_bleu4_floor). The keys are commented in
+# configs/momp_t2p.yaml.
 
 synth:
   corpus: synth-quickstart

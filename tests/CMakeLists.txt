@@ -39,7 +39,9 @@ catch_discover_tests(momp_tests TEST_SPEC "[slow]"
   DISCOVERY_TIMEOUT 60)
 
 # The quickstart's tiny variant, as CI runs it (README; experiments/quickstart.sh): renders a
-# corpus, trains, tests, and fails unless the dev DTW is at most 0.8x the mean-pose baseline's.
+# corpus, trains the back-translation evaluator and MOMP, tests, produces two sentences, and fails
+# unless the dev DTW is at most 0.8x the mean-pose baseline's and the evaluator's dev ceiling
+# reaches testing.bt_bleu4_floor. About 4 minutes on the shared 2-core machine (README).
 add_test(NAME "quickstart --tiny"
          COMMAND bash ${PROJECT_SOURCE_DIR}/experiments/quickstart.sh --tiny --no-install
                  --momp $<TARGET_FILE:momp> --out ${PROJECT_BINARY_DIR}/quickstart-tiny)
