@@ -1,8 +1,10 @@
 # The quickstart (README, experiments/quickstart.sh): a small MOMP text-to-pose model trained
 # with the paper's BCD schedule on synth-quickstart, the corpus momp renders from its built-in
 # weather grammar. On 2 cores it trains in a few minutes and must end at most 0.8x the
-# mean-pose baseline's dev DTW (gt timing).
+# mean-pose baseline's dev DTW (gt timing); its produced poses are read back into text by the
+# quickstart's evaluator (configs/bt_quickstart.yaml; testing: below).
 #   momp synth configs/quickstart.yaml --out runs/quickstart/data   # or: the script does it all
+#   momp train configs/bt_quickstart.yaml                           # the evaluator
 #   momp train configs/quickstart.yaml
 #   momp test configs/quickstart.yaml --require-ratio 0.8
 # The keys are those of configs/momp_t2p.yaml (commented there); sizes are smaller here.
@@ -41,3 +43,14 @@ training:
   validation_sentences: 64
   logging_freq: 100
   model_dir: runs/quickstart/run
+
+testing:
+  # The back-translation evaluator that reads the produced poses back into text: the run
+  # directory of configs/bt_quickstart.yaml (experiments/quickstart.sh trains it first; with
+  # --out it sets this key to <out>/bt). momp test prints BLEU-1..4, ROUGE-L and WER of the
+  # produced poses beside the evaluator's score on the ground-truth poses (the ceiling).
+  bt_model: runs/quickstart/bt
+  # momp test exits 4 when the evaluator's dev ceiling is below this BLEU-4 (default 10), and the
+  # quickstart fails. Measured here: configs/bt_quickstart.yaml reads the dev poses at BLEU-4
+  # 96.48 (README, Quickstart), so 80 leaves a wide margin and still catches a broken evaluator.
+  bt_bleu4_floor: 80

@@ -1,7 +1,9 @@
 # The quickstart's tiny variant (`bash experiments/quickstart.sh --tiny`, run by CI as a ctest):
 # configs/quickstart.yaml with 600 training sentences, half the widths, batch 16 and 2400
-# steps: under 2 minutes on 2 cores, and the same check (dev DTW at most 0.8x the mean-pose
-# baseline's, gt timing). The keys are commented in configs/momp_t2p.yaml.
+# steps (README, Quickstart, for the measured times), and the same checks (dev DTW at most 0.8x
+# the mean-pose baseline's, gt timing; the dev ceiling of its evaluator,
+# configs/bt_quickstart_tiny.yaml, at least testing.bt_bleu4_floor). The keys are commented in
+# configs/momp_t2p.yaml.
 
 synth:
   corpus: synth-quickstart
@@ -39,3 +41,11 @@ training:
   logging_freq: 200
   diagnose_gradients: false
   model_dir: runs/quickstart-tiny/run
+
+testing:
+  # The back-translation evaluator (configs/bt_quickstart_tiny.yaml's run directory; with
+  # --out experiments/quickstart.sh sets this key to <out>/bt) and the BLEU-4 its dev ceiling
+  # must reach, else momp test exits 4 (keys as in configs/quickstart.yaml). Measured here: a
+  # dev ceiling of BLEU-4 73.65 (500 steps, 64 dev sentences), so the floor is 50.
+  bt_model: runs/quickstart-tiny/bt
+  bt_bleu4_floor: 50
