@@ -171,6 +171,8 @@ int run_test(const TestArgs& a) {
     write_file_atomic(epath, ej.dump(2) + "\n");
     std::printf("%swrote %s\n", format_expert_table(analysis).c_str(), epath.c_str());
   }
+  // Both verdicts are printed; the exit status is the first that fails.
+  int status = 0;
   if (bt) {
     const double ceiling = out["dev"]["bt_ground_truth"]["bleu4"].get<double>();
     if (ceiling < bt_floor) {
@@ -180,7 +182,7 @@ int run_test(const TestArgs& a) {
           "below testing.bt_bleu4_floor %.2f: its scores of produced poses do not support a result "
           "(train it longer or on more data: %s)\n",
           ceiling, bt_floor, bt->run_dir.c_str());
-      return kExitBelowCeilingFloor;
+      status = kExitBelowCeilingFloor;
     }
   }
   if (a.require_ratio > 0) {
@@ -188,9 +190,9 @@ int run_test(const TestArgs& a) {
     const bool ok = ratio <= a.require_ratio;
     std::printf("dev DTW (gt timing) / mean-pose baseline = %.3f, required <= %.3f: %s\n", ratio,
                 a.require_ratio, ok ? "ok" : "FAILED");
-    if (!ok) return kExitAboveRatio;
+    if (!ok && status == 0) status = kExitAboveRatio;
   }
-  return 0;
+  return status;
 }
 
 std::function<int()> setup_test(CLI::App& sub) {
