@@ -1,5 +1,7 @@
 #include "core/config.hpp"
 
+#include <cfloat>
+#include <cstdio>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -158,6 +160,76 @@ std::string ConfigNode::where(const std::string& key) const {
 
 void ConfigNode::fail(const std::string& key, const std::string& what) const {
   throw ConfigError(where(key) + ": " + what);
+}
+
+namespace {
+
+std::string number_text(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.9g", v);
+  return buf;
+}
+
+}  // namespace
+
+long long ConfigNode::get_integer(const std::string& key, long long fallback, long long min,
+                                  long long max) const {
+  if (!has(key)) return fallback;
+  const std::string range = "[" + std::to_string(min) + ", " + std::to_string(max) + "]";
+  long long v = 0;
+  try {
+    v = node_[key].as<long long>();
+  } catch (const YAML::Exception&) {
+    fail(key, "expected an integer in " + range + ", got '" + scalar_text(key) + "'");
+  }
+  if (v < min || v > max) fail(key, "expected an integer in " + range + ", got '" + scalar_text(key) + "'");
+  return v;
+}
+
+size_t ConfigNode::get_size(const std::string& key, size_t fallback, size_t min, size_t max) const {
+  return has(key) ? (size_t)get_integer(key, 0, (long long)min, (long long)max) : fallback;
+}
+
+size_t ConfigNode::require_size(const std::string& key, size_t min, size_t max) const {
+  if (!has(key)) fail(key, "required key is missing");
+  return get_size(key, 0, min, max);
+}
+
+double ConfigNode::get_number(const std::string& key, double fallback, double min, double max) const {
+  if (!has(key)) return fallback;
+  const std::string expected =
+      "expected a finite number in [" + number_text(min) + ", " + number_text(max) + "]";
+  double v = 0;
+  try {
+    v = node_[key].as<double>();
+  } catch (const YAML::Exception&) {
+    fail(key, expected + ", got '" + scalar_text(key) + "'");
+  }
+  if (!std::isfinite(v) || v < min || v > max) fail(key, expected + ", got '" + scalar_text(key) + "'");
+  return v;
+}
+
+double ConfigNode::get_probability(const std::string& key, double fallback) const {
+  return get_number(key, fallback, 0.0, 1.0);
+}
+
+float ConfigNode::get_dropout(const std::string& key, float fallback) const {
+  if (!has(key)) return fallback;
+  const float p = (float)get_number(key, 0.0, 0.0, 1.0);
+  if (p >= 1.0f)
+    fail(key, "expected a dropout rate in [0, 1) (1 drops every value), got '" + scalar_text(key) + "'");
+  return p;
+}
+
+double ConfigNode::get_weight(const std::string& key, double fallback) const {
+  return get_number(key, fallback, 0.0, FLT_MAX);
+}
+
+double ConfigNode::get_positive(const std::string& key, double fallback) const {
+  if (!has(key)) return fallback;
+  const double v = get_number(key, 0.0, 0.0, FLT_MAX);
+  if (!(v > 0.0)) fail(key, "expected a finite number > 0, got '" + scalar_text(key) + "'");
+  return v;
 }
 
 std::string ConfigNode::scalar_text(const std::string& key) const {

@@ -43,15 +43,45 @@ class ConfigNode {
   /// Rejects keys not in `allowed`, listing the valid ones.
   void check_keys(const std::vector<std::string>& allowed) const;
 
+  /// Strings, booleans and lists. A number is read through one of the range-checked getters
+  /// below, never here (a compile error), so every numeric option has a documented range.
   template <class T>
   T get(const std::string& key, const T& fallback) const {
+    static_assert(!std::is_arithmetic_v<T> || std::is_same_v<T, bool>,
+                  "read numbers with get_size, get_integer, get_number, get_probability, get_dropout, "
+                  "get_weight or get_positive (a checked range)");
     return has(key) ? convert<T>(key) : fallback;
   }
   template <class T>
   T require(const std::string& key) const {
+    static_assert(!std::is_arithmetic_v<T> || std::is_same_v<T, bool>,
+                  "read numbers with require_size or the get_* getters (a checked range)");
     if (!has(key)) fail(key, "required key is missing");
     return convert<T>(key);
   }
+
+  // ---- Numbers, each in a documented range (docs/design.md, Configs). An absent key gives
+  // the fallback unchecked; a value outside the range is a ConfigError naming file, line and
+  // key, the range and the value as written. NaN and infinities are never in range.
+
+  /// Largest size a config may ask for (a width, a length, a count): 2^20. Products of a few
+  /// sizes stay far from overflowing size_t; the memory estimate refuses what will not fit.
+  static constexpr size_t kMaxSize = size_t(1) << 20;
+  /// A size: an integer in [min, max] (by default >= 1 and at most kMaxSize).
+  size_t get_size(const std::string& key, size_t fallback, size_t min = 1, size_t max = kMaxSize) const;
+  size_t require_size(const std::string& key, size_t min = 1, size_t max = kMaxSize) const;
+  /// Any other integer (seeds, indices, frequencies) in [min, max].
+  long long get_integer(const std::string& key, long long fallback, long long min, long long max) const;
+  /// A finite number in [min, max].
+  double get_number(const std::string& key, double fallback, double min, double max) const;
+  /// A probability in [0, 1].
+  double get_probability(const std::string& key, double fallback) const;
+  /// A dropout rate in [0, 1) (1 would drop every value), as the float the ops take.
+  float get_dropout(const std::string& key, float fallback) const;
+  /// A weight or scale (loss weights, noise rates, floors): finite, >= 0, within float range.
+  double get_weight(const std::string& key, double fallback) const;
+  /// A rate that must not be 0 (learning rates, Adam's eps): finite, > 0, within float range.
+  double get_positive(const std::string& key, double fallback) const;
   /// "file:line: key 'a.b'" for messages about this node or one of its keys.
   std::string where(const std::string& key = "") const;
   [[noreturn]] void fail(const std::string& key, const std::string& what) const;

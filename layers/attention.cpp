@@ -8,10 +8,10 @@ namespace momp {
 MultiHeadAttention::Options MultiHeadAttention::Options::from_yaml(const ConfigNode& node) {
   node.check_keys({"type", "dim", "heads", "dropout"});
   Options o;
-  o.dim = node.require<unsigned long>("dim");
-  o.heads = node.get<unsigned long>("heads", 1);
-  o.dropout = node.get<float>("dropout", 0.0f);
-  if (o.heads == 0 || o.dim % o.heads != 0)
+  o.dim = node.require_size("dim");
+  o.heads = node.get_size("heads", 1);
+  o.dropout = node.get_dropout("dropout", 0.0f);
+  if (o.dim % o.heads != 0)
     node.fail("heads",
               "dim " + std::to_string(o.dim) + " must be divisible by heads " + std::to_string(o.heads));
   return o;

@@ -34,21 +34,16 @@ CausalNetOptions CausalNetOptions::from_yaml(const ConfigNode& node) {
   node.check_keys({"type", "hidden_size", "num_layers", "num_heads", "ff_size", "dropout",
                    "positional_encoding", "max_len"});
   CausalNetOptions o;
-  o.hidden_size = node.get<unsigned long>("hidden_size", o.hidden_size);
-  o.num_layers = node.get<unsigned long>("num_layers", o.num_layers);
-  o.num_heads = node.get<unsigned long>("num_heads", o.num_heads);
-  o.ff_size = node.get<unsigned long>("ff_size", o.ff_size);
-  o.dropout = node.get<float>("dropout", o.dropout);
+  o.hidden_size = node.get_size("hidden_size", o.hidden_size);
+  o.num_layers = node.get_size("num_layers", o.num_layers, 1, kMaxLayers);
+  o.num_heads = node.get_size("num_heads", o.num_heads);
+  o.ff_size = node.get_size("ff_size", o.ff_size);
+  o.dropout = node.get_dropout("dropout", o.dropout);
   o.positional_encoding = node.get<bool>("positional_encoding", o.positional_encoding);
-  o.max_len = node.get<unsigned long>("max_len", o.max_len);
-  if (o.hidden_size == 0) node.fail("hidden_size", "must be at least 1");
-  if (o.num_layers == 0) node.fail("num_layers", "must be at least 1");
-  if (o.ff_size == 0) node.fail("ff_size", "must be at least 1");
-  if (o.num_heads == 0 || o.hidden_size % o.num_heads != 0)
+  o.max_len = node.get_size("max_len", o.max_len);
+  if (o.hidden_size % o.num_heads != 0)
     node.fail("num_heads", "hidden_size " + std::to_string(o.hidden_size) +
                                " must be divisible by num_heads " + std::to_string(o.num_heads));
-  if (o.dropout < 0.0f || o.dropout >= 1.0f) node.fail("dropout", "must be in [0, 1)");
-  if (o.max_len == 0) node.fail("max_len", "must be at least 1");
   return o;
 }
 

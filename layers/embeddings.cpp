@@ -10,9 +10,8 @@ namespace momp {
 TokenEmbedding::Options TokenEmbedding::Options::from_yaml(const ConfigNode& node) {
   node.check_keys({"type", "dim", "padding_index"});
   Options o;
-  o.dim = node.require<unsigned long>("dim");
-  o.padding_index = node.get<int>("padding_index", 1);
-  if (o.dim == 0) node.fail("dim", "must be positive");
+  o.dim = node.require_size("dim");
+  o.padding_index = (int)node.get_integer("padding_index", 1, -1, (long long)ConfigNode::kMaxSize);
   return o;
 }
 
@@ -35,8 +34,8 @@ Var TokenEmbedding::forward(Tape& tape, const Var& ids, const SeqContext&) {
 PositionalEncoding::Options PositionalEncoding::Options::from_yaml(const ConfigNode& node) {
   node.check_keys({"type", "dim", "max_len"});
   Options o;
-  o.dim = node.require<unsigned long>("dim");
-  o.max_len = node.get<unsigned long>("max_len", 2048);
+  o.dim = node.require_size("dim");
+  o.max_len = node.get_size("max_len", 2048);
   return o;
 }
 

@@ -7,9 +7,9 @@ namespace momp {
 FeedForward::Options FeedForward::Options::from_yaml(const ConfigNode& node) {
   node.check_keys({"type", "dim", "ff", "dropout", "pt_fixed_dropout"});
   Options o;
-  o.dim = node.require<unsigned long>("dim");
-  o.ff = node.require<unsigned long>("ff");
-  o.dropout = node.get<float>("dropout", 0.0f);
+  o.dim = node.require_size("dim");
+  o.ff = node.require_size("ff");
+  o.dropout = node.get_dropout("dropout", 0.0f);
   o.pt_fixed_dropout = node.get<bool>("pt_fixed_dropout", false);
   return o;
 }

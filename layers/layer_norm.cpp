@@ -7,8 +7,8 @@ namespace momp {
 LayerNorm::Options LayerNorm::Options::from_yaml(const ConfigNode& node) {
   node.check_keys({"type", "dim", "eps"});
   Options o;
-  o.dim = node.require<unsigned long>("dim");
-  o.eps = node.get<float>("eps", kLayerNormEps);
+  o.dim = node.require_size("dim");
+  o.eps = (float)node.get_positive("eps", kLayerNormEps);
   if (!(o.eps > 0)) node.fail("eps", "must be positive");
   return o;
 }

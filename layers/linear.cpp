@@ -7,11 +7,9 @@ namespace momp {
 Linear::Options Linear::Options::from_yaml(const ConfigNode& node) {
   node.check_keys({"type", "in", "out", "bias"});
   Options o;
-  o.in = node.require<unsigned long>("in");
-  o.out = node.require<unsigned long>("out");
+  o.in = node.require_size("in");
+  o.out = node.require_size("out");
   o.bias = node.get<bool>("bias", true);
-  if (o.in == 0) node.fail("in", "must be positive");
-  if (o.out == 0) node.fail("out", "must be positive");
   return o;
 }
 

@@ -11,10 +11,8 @@ namespace momp {
 MdnPoseHead::Options MdnPoseHead::Options::from_yaml(const ConfigNode& node) {
   node.check_keys({"type", "num_components", "var_floor"});
   Options o;
-  o.num_components = node.get<unsigned long>("num_components", o.num_components);
-  o.var_floor = node.get<float>("var_floor", o.var_floor);
-  if (o.num_components == 0) node.fail("num_components", "must be at least 1");
-  if (!(std::isfinite(o.var_floor) && o.var_floor >= 0.0f)) node.fail("var_floor", "must be finite and >= 0");
+  o.num_components = node.get_size("num_components", o.num_components, 1, kMaxExperts);
+  o.var_floor = (float)node.get_weight("var_floor", o.var_floor);
   return o;
 }
 

@@ -8,10 +8,8 @@ namespace momp {
 GroupedMlp::Options GroupedMlp::Options::from_yaml(const ConfigNode& node) {
   node.check_keys({"type", "hidden_size", "dropout"});
   Options o;
-  o.hidden_size = node.get<unsigned long>("hidden_size", o.hidden_size);
-  o.dropout = node.get<float>("dropout", o.dropout);
-  if (o.hidden_size == 0) node.fail("hidden_size", "must be at least 1");
-  if (!(o.dropout >= 0.0f && o.dropout < 1.0f)) node.fail("dropout", "must be in [0, 1)");
+  o.hidden_size = node.get_size("hidden_size", o.hidden_size);
+  o.dropout = node.get_dropout("dropout", o.dropout);
   return o;
 }
 

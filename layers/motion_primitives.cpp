@@ -63,8 +63,7 @@ MotionPrimitives::Options MotionPrimitives::Options::from_yaml(const ConfigNode&
   node.check_keys({"type", "num_experts", "expert", "gating", "gating_group", "mode", "epsilon",
                    "masked_experts", "literal_eq9_eq10"});
   Options o;
-  o.num_experts = node.get<unsigned long>("num_experts", o.num_experts);
-  if (o.num_experts == 0) node.fail("num_experts", "must be at least 1");
+  o.num_experts = node.get_size("num_experts", o.num_experts, 1, kMaxExperts);
   o.expert = node.child("expert");
   o.gating = node.child("gating");
   o.gating_group = node.get<std::string>("gating_group", o.gating_group);
@@ -75,8 +74,7 @@ MotionPrimitives::Options MotionPrimitives::Options::from_yaml(const ConfigNode&
       node.fail("mode", "expected blend, sample or argmax, got '" + m + "'");
     o.mode = parse_mixture_mode(m);
   }
-  o.epsilon = node.get<float>("epsilon", o.epsilon);
-  if (!(o.epsilon >= 0.0f && o.epsilon <= 1.0f)) node.fail("epsilon", "must be in [0, 1]");
+  o.epsilon = (float)node.get_probability("epsilon", o.epsilon);
   o.masked_experts = node.get<std::vector<int>>("masked_experts", {});
   for (int k : o.masked_experts)
     if (k < 0 || (size_t)k >= o.num_experts)

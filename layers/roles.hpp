@@ -20,6 +20,11 @@
 
 namespace momp {
 
+/// Upper bounds of the counts a model config gives (docs/layers.md, Option ranges): layers in
+/// a stack and experts in a mixture. Widths and lengths are bounded by ConfigNode::kMaxSize.
+inline constexpr size_t kMaxLayers = 256;
+inline constexpr size_t kMaxExperts = 1024;
+
 /// What a part keeps between cached decoding steps (attention keys and values, positions).
 class StepState {
  public:

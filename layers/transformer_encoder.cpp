@@ -12,29 +12,26 @@ TransformerOptions TransformerOptions::from_yaml(const ConfigNode& node,
   keys.insert(keys.end(), extra.begin(), extra.end());
   node.check_keys(keys);
   TransformerOptions o;
-  o.num_layers = node.get<unsigned long>("num_layers", o.num_layers);
-  o.num_heads = node.get<unsigned long>("num_heads", o.num_heads);
-  o.hidden_size = node.get<unsigned long>("hidden_size", o.hidden_size);
-  o.ff_size = node.get<unsigned long>("ff_size", o.ff_size);
-  o.dropout = node.get<float>("dropout", o.dropout);
+  o.num_layers = node.get_size("num_layers", o.num_layers, 1, kMaxLayers);
+  o.num_heads = node.get_size("num_heads", o.num_heads);
+  o.hidden_size = node.get_size("hidden_size", o.hidden_size);
+  o.ff_size = node.get_size("ff_size", o.ff_size);
+  o.dropout = node.get_dropout("dropout", o.dropout);
   o.pt_fixed_ff_dropout = node.get<bool>("pt_fixed_ff_dropout", o.pt_fixed_ff_dropout);
   o.causal = node.get<bool>("causal", o.causal);
   o.positional_encoding = node.get<bool>("positional_encoding", o.positional_encoding);
-  o.max_len = node.get<unsigned long>("max_len", o.max_len);
+  o.max_len = node.get_size("max_len", o.max_len);
   if (node.has("embeddings")) {
     ConfigNode emb = node.section("embeddings");
     emb.check_keys({"embedding_dim", "dropout"});
-    o.embedding_dropout = emb.get<float>("dropout", 0.0f);
-    if (emb.has("embedding_dim") && emb.get<unsigned long>("embedding_dim", 0) != o.hidden_size)
+    o.embedding_dropout = emb.get_dropout("dropout", 0.0f);
+    if (emb.has("embedding_dim") && emb.get_size("embedding_dim", 0) != o.hidden_size)
       emb.fail("embedding_dim", "must equal hidden_size " + std::to_string(o.hidden_size) +
                                     " (the embedding feeds the stack directly)");
   }
-  if (o.num_heads == 0 || o.hidden_size % o.num_heads != 0)
+  if (o.hidden_size % o.num_heads != 0)
     node.fail("num_heads", "hidden_size " + std::to_string(o.hidden_size) +
                                " must be divisible by num_heads " + std::to_string(o.num_heads));
-  if (o.num_layers == 0) node.fail("num_layers", "must be at least 1");
-  for (float p : {o.dropout, o.embedding_dropout})
-    if (p < 0.0f || p >= 1.0f) node.fail("dropout", "dropout must be in [0, 1)");
   return o;
 }
 

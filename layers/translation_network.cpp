@@ -7,8 +7,7 @@ namespace momp {
 TranslationNetwork::Options TranslationNetwork::Options::from_yaml(const ConfigNode& model) {
   Options o;
   o.gaussian_noise = model.get<bool>("gaussian_noise", o.gaussian_noise);
-  o.noise_rate = model.get<float>("noise_rate", o.noise_rate);
-  if (!(o.noise_rate >= 0)) model.fail("noise_rate", "must be >= 0");
+  o.noise_rate = (float)model.get_weight("noise_rate", o.noise_rate);
   return o;
 }
 

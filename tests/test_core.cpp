@@ -272,7 +272,7 @@ TEST_CASE("config errors name file, line and key", "[core][config]") {
   ConfigNode root = ConfigNode::load_string("data:\n  skip_frames: two\n  trg: skels\n", "exp.yaml");
   ConfigNode data = root.section("data");
   try {
-    data.get<int>("skip_frames", 1);
+    data.get_size("skip_frames", 1);
     FAIL("expected ConfigError");
   } catch (const ConfigError& e) {
     std::string m = e.what();
@@ -304,9 +304,10 @@ TEST_CASE("configs refuse duplicate keys, non-scalar keys, deep nesting and non-
                     Catch::Contains("deep.yaml") && Catch::Contains("nesting deeper"));
   ConfigNode root = ConfigNode::load_string("t:\n  rate: .nan\n  weight: .inf\n  ok: 0.5\n", "nan.yaml");
   ConfigNode t = root.section("t");
-  CHECK_THROWS_WITH(t.get<double>("rate", 0.0), Catch::Contains("nan.yaml:2") && Catch::Contains("finite"));
-  CHECK_THROWS_WITH(t.get<float>("weight", 0.0f), Catch::Contains("nan.yaml:3") && Catch::Contains("finite"));
-  CHECK(t.get<double>("ok", 0.0) == 0.5);
+  CHECK_THROWS_WITH(t.get_probability("rate", 0.0),
+                    Catch::Contains("nan.yaml:2") && Catch::Contains("finite"));
+  CHECK_THROWS_WITH(t.get_weight("weight", 0.0), Catch::Contains("nan.yaml:3") && Catch::Contains("finite"));
+  CHECK(t.get_probability("ok", 0.0) == 0.5);
   // The same checks on a --set value.
   CHECK_THROWS_WITH(root.apply_override("t.m={a: 1, a: 2}"), Catch::Contains("given twice"));
 }
@@ -316,9 +317,9 @@ TEST_CASE("config overrides (--set) parse YAML values and create keys", "[core][
   root.apply_override("training.lr=0.0005");
   root.apply_override("training.stage=bcd");
   root.apply_override("model.heads=4");
-  CHECK(root.section("training").get<double>("lr", 0) == Approx(0.0005));
+  CHECK(root.section("training").get_positive("lr", 1) == Approx(0.0005));
   CHECK(root.section("training").get<std::string>("stage", "") == "bcd");
-  CHECK(root.section("model").get<int>("heads", 0) == 4);
+  CHECK(root.section("model").get_size("heads", 1) == 4);
   try {
     root.section("model").check_keys({"layers"});
     FAIL("expected ConfigError");

@@ -603,12 +603,13 @@ TEST_CASE("data: config reader: defaults, validation, errors naming file:line:ke
   const std::string ok = "data:\n  train: t\n  dev: d\n  test: x\n";
   CHECK_THAT(config_error(ok + "  skip_frame: 2\n"),
              Catch::Contains("cfg.yaml:5: key 'data.skip_frame': unknown key; valid keys here: src, trg"));
-  CHECK_THAT(config_error(ok + "  skip_frames: two\n"),
-             Catch::Contains("cfg.yaml:5: key 'data.skip_frames': expected an integer, got 'two'"));
+  CHECK_THAT(
+      config_error(ok + "  skip_frames: two\n"),
+      Catch::Contains("cfg.yaml:5: key 'data.skip_frames': expected an integer in [1, 1000], got 'two'"));
   CHECK_THAT(config_error(ok + "  max_sent_length: [1]\n"),
              Catch::Contains("cfg.yaml:5: key 'data.max_sent_length': expected an integer"));
   CHECK_THAT(config_error(ok + "  skip_frames: 0\n"),
-             Catch::Contains("key 'data.skip_frames': expected an integer >= 1"));
+             Catch::Contains("key 'data.skip_frames': expected an integer in [1, 1000], got '0'"));
   CHECK_THAT(config_error(ok + "  src: video\n"),
              Catch::Contains("cfg.yaml:5: key 'data.src': expected text or gloss, got 'video'"));
   CHECK_THAT(config_error(ok + "  gloss_cleanup: slt\n"),

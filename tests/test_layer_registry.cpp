@@ -24,9 +24,8 @@ class TestAffine : public AuxHead {
     static Options from_yaml(const ConfigNode& node) {
       node.check_keys({"type", "size", "bias"});
       Options o;
-      o.size = node.require<int>("size");
+      o.size = (int)node.require_size("size");
       o.bias = node.get<bool>("bias", true);
-      if (o.size <= 0) node.fail("size", "must be positive, got " + std::to_string(o.size));
       return o;
     }
   };
@@ -95,12 +94,13 @@ TEST_CASE("bad layer configs name file, line, key and the valid choices", "[laye
   CHECK_THROWS_WITH(
       build_head("head:\n  type: test_affine\n  size: 4\n  sise: 3\n"),
       Catch::Contains("bad.yaml:4: key 'head.sise': unknown key; valid keys here: type, size, bias"));
-  CHECK_THROWS_WITH(build_head("head:\n  type: test_affine\n  size: four\n"),
-                    Catch::Contains("bad.yaml:3: key 'head.size': expected an integer, got 'four'"));
+  CHECK_THROWS_WITH(
+      build_head("head:\n  type: test_affine\n  size: four\n"),
+      Catch::Contains("bad.yaml:3: key 'head.size': expected an integer in [1, 1048576], got 'four'"));
   CHECK_THROWS_WITH(build_head("head:\n  type: test_affine\n"),
                     Catch::Contains("key 'head.size': required key is missing"));
   CHECK_THROWS_WITH(build_head("head:\n  type: test_affine\n  size: -2\n"),
-                    Catch::Contains("key 'head.size': must be positive"));
+                    Catch::Contains("key 'head.size': expected an integer in [1, 1048576], got '-2'"));
   CHECK_THROWS_WITH(build_head("head:\n  size: 2\n"),
                     Catch::Contains("key 'head.type': required key is missing"));
   CHECK_THROWS_WITH(build_head("head: [1, 2]\n"),

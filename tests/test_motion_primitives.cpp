@@ -109,8 +109,7 @@ struct Mixture {
     auto root = ConfigNode::load_string(yaml, "moe.yaml");
     LayerBuild build{&groups, &experts, 0, 0, frame};
     layer = std::make_unique<MotionPrimitives>(MotionPrimitives::Options::from_yaml(root.section("mixture")),
-                                               PoseHead::Args{root.require<unsigned long>("input_size")},
-                                               build, "moe");
+                                               PoseHead::Args{root.require_size("input_size")}, build, "moe");
     experts.finalize(test_device(), seed);
     gating.finalize(test_device(), seed + 1);
   }

@@ -31,10 +31,8 @@ DataConfig DataConfig::from_node(const ConfigNode& node) {
   c.test = node.require<std::string>("test");
   for (const char* key : {"train", "dev", "test"})
     if (c.prefix(key).empty()) node.fail(key, "expected a path prefix, got an empty string");
-  c.skip_frames = node.get<int>("skip_frames", c.skip_frames);
-  if (c.skip_frames < 1) node.fail("skip_frames", "expected an integer >= 1");
-  c.max_sent_length = node.get<int>("max_sent_length", c.max_sent_length);
-  if (c.max_sent_length < 1) node.fail("max_sent_length", "expected an integer >= 1");
+  c.skip_frames = (int)node.get_size("skip_frames", c.skip_frames, 1, 1000);
+  c.max_sent_length = (int)node.get_size("max_sent_length", c.max_sent_length);
   c.src_vocab = node.get<std::string>("src_vocab", "");
   c.gloss_vocab = node.get<std::string>("gloss_vocab", "");
   return c;

@@ -14,9 +14,7 @@ std::unique_ptr<Stage> build_stage(const ConfigNode& node, const StageContext& c
 
 AlternatingOptions AlternatingOptions::from_yaml(const ConfigNode& node, const StageContext& context) {
   AlternatingOptions o;
-  const long f = node.get<long>("f_per_g", (long)o.f_per_g);
-  if (f < 1) node.fail("f_per_g", "must be >= 1");
-  o.f_per_g = (uint64_t)f;
+  o.f_per_g = node.get_size("f_per_g", o.f_per_g, 1, 1000);
   o.gating_group = node.get<std::string>("gating_group", o.gating_group);
   if (std::find(context.groups.begin(), context.groups.end(), o.gating_group) == context.groups.end()) {
     std::string names;

@@ -37,6 +37,9 @@ class Stage {
   virtual uint64_t cycle() const { return 1; }
 };
 
+/// Largest step count a config may give (max_steps, eps_steps): 10^12.
+inline constexpr long long kMaxSteps = 1000000000000LL;
+
 /// What a stage may read when it is built.
 struct StageContext {
   uint64_t max_steps = 0;

@@ -1,19 +1,19 @@
 #include "experiments/train/training_config.hpp"
 
+#include "experiments/train/stage.hpp"
+
 namespace momp {
 
 namespace {
 
+/// `key: {name: number}`: loss weights (finite, >= 0) or learning rates (finite, > 0).
 std::map<std::string, double> number_map(const ConfigNode& parent, const std::string& key, bool positive) {
   std::map<std::string, double> out;
   ConfigNode node = parent.child(key);
   if (!node.defined()) return out;
   if (!node.is_map()) parent.fail(key, "expected a map of name: number");
-  for (const std::string& name : node.keys()) {
-    const double v = node.get<double>(name, 0.0);
-    if (!(v >= 0.0) || (positive && !(v > 0.0))) node.fail(name, positive ? "must be > 0" : "must be >= 0");
-    out[name] = v;
-  }
+  for (const std::string& name : node.keys())
+    out[name] = positive ? node.get_positive(name, 1.0) : node.get_weight(name, 1.0);
   return out;
 }
 
@@ -77,11 +77,9 @@ TrainingConfig TrainingConfig::from_node(const ConfigNode& t) {
   } catch (const ConfigError& e) {
     t.fail("optimizer", e.what());
   }
-  c.adam.lr = t.get<double>("learning_rate", c.adam.lr);
-  if (!(c.adam.lr > 0)) t.fail("learning_rate", "must be > 0");
+  c.adam.lr = t.get_positive("learning_rate", c.adam.lr);
   c.group_learning_rates = number_map(t, "group_learning_rates", true);
-  c.learning_rate_min = t.get<double>("learning_rate_min", c.learning_rate_min);
-  if (!(c.learning_rate_min >= 0)) t.fail("learning_rate_min", "must be >= 0");
+  c.learning_rate_min = t.get_weight("learning_rate_min", c.learning_rate_min);
   c.stop_group = t.get<std::string>("stop_group", c.stop_group);
   if (t.has("adam_betas")) {
     std::vector<double> b = t.get<std::vector<double>>("adam_betas", {});
@@ -90,54 +88,38 @@ TrainingConfig TrainingConfig::from_node(const ConfigNode& t) {
     c.adam.beta1 = b[0];
     c.adam.beta2 = b[1];
   }
-  c.adam.eps = t.get<double>("adam_eps", c.adam.eps);
-  if (!(c.adam.eps > 0)) t.fail("adam_eps", "must be > 0");
-  c.adam.weight_decay = t.get<double>("weight_decay", c.adam.weight_decay);
-  if (!(c.adam.weight_decay >= 0)) t.fail("weight_decay", "must be >= 0");
-  c.adam.clip_norm = t.get<double>("clip_grad_norm", 5.0);
-  if (!(c.adam.clip_norm >= 0)) t.fail("clip_grad_norm", "must be >= 0 (0 disables clipping)");
-  c.adam.track_grad_norm = true;  // logged, and checked for NaN
+  c.adam.eps = t.get_positive("adam_eps", c.adam.eps);
+  c.adam.weight_decay = t.get_weight("weight_decay", c.adam.weight_decay);
+  c.adam.clip_norm = t.get_weight("clip_grad_norm", 5.0);  // 0 disables clipping
+  c.adam.track_grad_norm = true;                           // logged, and checked for NaN
 
   c.scheduling = t.get<std::string>("scheduling", c.scheduling);
   if (c.scheduling != "plateau" && c.scheduling != "none")
     t.fail("scheduling", "expected plateau or none, got '" + c.scheduling + "'");
-  c.patience = t.get<int>("patience", c.patience);
-  if (c.patience < 0) t.fail("patience", "must be >= 0");
-  c.decrease_factor = t.get<double>("decrease_factor", c.decrease_factor);
-  if (!(c.decrease_factor > 0 && c.decrease_factor < 1)) t.fail("decrease_factor", "must be in (0, 1)");
-  c.plateau_threshold = t.get<double>("plateau_threshold", c.plateau_threshold);
-  if (!(c.plateau_threshold >= 0)) t.fail("plateau_threshold", "must be >= 0");
+  c.patience = (int)t.get_integer("patience", c.patience, 0, 1000000);
+  c.decrease_factor = t.get_number("decrease_factor", c.decrease_factor, 0.0, 1.0);
+  if (c.decrease_factor == 0.0 || c.decrease_factor == 1.0)
+    t.fail("decrease_factor", "expected a number in (0, 1): the learning rate must fall and stay > 0");
+  c.plateau_threshold = t.get_weight("plateau_threshold", c.plateau_threshold);
 
-  const long max_steps = t.require<long>("max_steps");
-  if (max_steps < 1) t.fail("max_steps", "must be >= 1");
-  c.max_steps = (uint64_t)max_steps;
-  const long batch = t.get<long>("batch_size", (long)c.batch_size);
-  if (batch < 1) t.fail("batch_size", "must be >= 1");
-  c.batch_size = (size_t)batch;
+  if (!t.has("max_steps")) t.fail("max_steps", "required key is missing");
+  c.max_steps = (uint64_t)t.get_integer("max_steps", 0, 1, kMaxSteps);
+  c.batch_size = t.get_size("batch_size", c.batch_size, 1, 65536);
   c.shuffle = t.get<bool>("shuffle", c.shuffle);
-  const long seed = t.get<long>("random_seed", (long)c.random_seed);
-  if (seed < 0) t.fail("random_seed", "must be >= 0");
-  c.random_seed = (uint64_t)seed;
+  c.random_seed = (uint64_t)t.get_integer("random_seed", (long long)c.random_seed, 0, INT64_MAX);
 
-  const long vf = t.get<long>("validation_freq", (long)c.validation_freq);
-  if (vf < 1) t.fail("validation_freq", "must be >= 1");
-  c.validation_freq = (uint64_t)vf;
-  const long vs = t.get<long>("validation_sentences", (long)c.validation_sentences);
-  if (vs < 0) t.fail("validation_sentences", "must be >= 0 (0: the whole dev split)");
-  c.validation_sentences = (size_t)vs;
+  c.validation_freq = (uint64_t)t.get_integer("validation_freq", (long long)c.validation_freq, 1, kMaxSteps);
+  c.validation_sentences =
+      t.get_size("validation_sentences", c.validation_sentences, 0);  // 0: the whole dev split
   c.eval_metric = t.get<std::string>("eval_metric", c.eval_metric);
   if (c.eval_metric != "dtw")
     t.fail("eval_metric", "expected dtw (the only metric so far), got '" + c.eval_metric + "'");
-  const long lf = t.get<long>("logging_freq", (long)c.logging_freq);
-  if (lf < 1) t.fail("logging_freq", "must be >= 1");
-  c.logging_freq = (uint64_t)lf;
+  c.logging_freq = (uint64_t)t.get_integer("logging_freq", (long long)c.logging_freq, 1, kMaxSteps);
   c.diagnose_gradients = t.get<bool>("diagnose_gradients", c.diagnose_gradients);
 
   c.model_dir = t.require<std::string>("model_dir");
   if (c.model_dir.empty()) t.fail("model_dir", "must name a directory");
-  const long keep = t.get<long>("keep_last_ckpts", (long)c.keep_last_ckpts);
-  if (keep < 1) t.fail("keep_last_ckpts", "must be >= 1");
-  c.keep_last_ckpts = (size_t)keep;
+  c.keep_last_ckpts = t.get_size("keep_last_ckpts", c.keep_last_ckpts, 1, 1000);
   c.overwrite = t.get<bool>("overwrite", c.overwrite);
   return c;
 }

@@ -42,32 +42,21 @@ SynthConfig SynthConfig::from_node(const ConfigNode& n) {
   if (c.corpus != "synth-phoenix" && c.corpus != "synth-quickstart" && c.corpus != "synth-phoenix-unique")
     n.fail("corpus", "unknown corpus '" + c.corpus +
                          "'; valid choices: synth-phoenix, synth-quickstart, synth-phoenix-unique");
-  const long seed = n.get<long>("seed", 1);
-  if (seed < 0) n.fail("seed", "expected a non-negative integer");
-  c.seed = uint64_t(seed);
-  c.primitives = n.get<int>("primitives", c.primitives);
-  if (c.primitives < 1 || c.primitives > 1000) n.fail("primitives", "expected 1..1000");
-  c.max_parts = n.get<int>("max_parts", c.max_parts);
-  if (c.max_parts < 1 || c.max_parts > 2) n.fail("max_parts", "expected 1 or 2");
-  c.signers = n.get<int>("signers", c.signers);
-  if (c.signers < 1 || c.signers > 1000) n.fail("signers", "expected 1..1000");
-  c.noise = n.get<double>("noise", c.noise);
-  if (c.noise < 0 || c.noise > 10) n.fail("noise", "expected a number in [0, 10]");
-  c.fps = n.get<double>("fps", c.fps);
-  if (c.fps < 1 || c.fps > 240) n.fail("fps", "expected a number in [1, 240]");
+  c.seed = (uint64_t)n.get_integer("seed", 1, 0, INT64_MAX);
+  c.primitives = (int)n.get_integer("primitives", c.primitives, 1, 1000);
+  c.max_parts = (int)n.get_integer("max_parts", c.max_parts, 1, 2);
+  c.signers = (int)n.get_integer("signers", c.signers, 1, 1000);
+  c.noise = n.get_number("noise", c.noise, 0.0, 10.0);
+  c.fps = n.get_number("fps", c.fps, 1.0, 240.0);
   c.source = n.get<std::string>("source", c.source);
-  c.limit = n.get<int>("limit", c.limit);
-  if (c.limit < 0) n.fail("limit", "expected 0 (all) or a positive count");
-  c.threads = n.get<int>("threads", c.threads);
-  if (c.threads < 0) n.fail("threads", "expected 0 (all hardware threads) or a positive count");
+  c.limit = (int)n.get_integer("limit", c.limit, 0, 10000000);    // 0: every sentence
+  c.threads = (int)n.get_integer("threads", c.threads, 0, 1024);  // 0: all hardware threads
   if (n.has("sizes")) {
     ConfigNode s = n.child("sizes");
     if (!s.is_map()) n.fail("sizes", "expected a mapping {train: N, dev: N, test: N}");
     s.check_keys({"train", "dev", "test"});
-    for (size_t i = 0; i < kSplits.size(); ++i) {
-      c.sizes[i] = s.get<int>(kSplits[i], c.sizes[i]);
-      if (c.sizes[i] < 1 || c.sizes[i] > 100000) s.fail(kSplits[i], "expected 1..100000");
-    }
+    for (size_t i = 0; i < kSplits.size(); ++i)
+      c.sizes[i] = (int)s.get_integer(kSplits[i], c.sizes[i], 1, 100000);
   }
   return c;
 }

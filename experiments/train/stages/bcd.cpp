@@ -17,15 +17,9 @@ class BcdStage : public Stage {
     node.check_keys({"type", "f_per_g", "gating_group", "translation_terms", "gating_terms", "eps_start",
                      "eps_end", "eps_steps"});
     options_ = AlternatingOptions::from_yaml(node, context);
-    eps_start_ = node.get<double>("eps_start", eps_start_);
-    eps_end_ = node.get<double>("eps_end", eps_end_);
-    for (const char* key : {"eps_start", "eps_end"}) {
-      const double v = node.get<double>(key, 0.0);
-      if (!(v >= 0.0 && v <= 1.0)) node.fail(key, "must be in [0, 1]");
-    }
-    const long steps = node.get<long>("eps_steps", (long)(context.max_steps / 2));
-    if (steps < 0) node.fail("eps_steps", "must be >= 0");
-    eps_steps_ = (uint64_t)steps;
+    eps_start_ = node.get_probability("eps_start", eps_start_);
+    eps_end_ = node.get_probability("eps_end", eps_end_);
+    eps_steps_ = (uint64_t)node.get_integer("eps_steps", (long long)(context.max_steps / 2), 0, kMaxSteps);
   }
 
   /// eps_start at step 0, eps_end from step eps_steps on, linear in between.

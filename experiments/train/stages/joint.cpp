@@ -13,8 +13,7 @@ class JointStage : public Stage {
   JointStage(const ConfigNode& node, const StageContext& context) : run_(context.default_run) {
     if (node.defined()) {
       node.check_keys({"type", "epsilon"});
-      run_.epsilon = node.get<float>("epsilon", run_.epsilon);
-      if (!(run_.epsilon >= 0.0f && run_.epsilon <= 1.0f)) node.fail("epsilon", "must be in [0, 1]");
+      run_.epsilon = (float)node.get_probability("epsilon", run_.epsilon);
     }
     run_.mode = MixtureMode::blend;
   }
