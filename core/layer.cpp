@@ -17,6 +17,46 @@ void Layer::visit(const std::function<void(const Layer&, int)>& fn, int depth) c
   for (const Layer* c : child_ptrs_) c->visit(fn, depth + 1);
 }
 
+double Layer::activation_floats(double batch, double length) const {
+  double per_row = 0;
+  for (const Param* p : params_)
+    if (p->shape.size() >= 2) per_row += (double)shape_numel(p->shape) / (double)p->shape.back();
+  return 4.0 * batch * length * per_row;
+}
+
+std::string format_bytes(double bytes) {
+  char buf[64];
+  if (bytes >= 1024.0 * 1024 * 1024)
+    std::snprintf(buf, sizeof buf, "%.2f GiB", bytes / (1024.0 * 1024 * 1024));
+  else if (bytes >= 1024.0 * 1024)
+    std::snprintf(buf, sizeof buf, "%.1f MiB", bytes / (1024.0 * 1024));
+  else
+    std::snprintf(buf, sizeof buf, "%.0f B", bytes);
+  return buf;
+}
+
+std::string MemoryEstimate::describe() const {
+  std::string s = format_bytes(total()) + " (parameters " + format_bytes(parameter_bytes) +
+                  " with gradients and Adam moments";
+  if (batch > 0 && length > 0)
+    s += ", activations " + format_bytes(activation_bytes) + " for batch " + std::to_string(batch) +
+         " x length " + std::to_string(length);
+  return s + ")";
+}
+
+MemoryEstimate estimate_memory(const Layer& root, const ParamGroups& groups, size_t batch, size_t length) {
+  MemoryEstimate m;
+  m.batch = batch;
+  m.length = length;
+  for (const auto& g : groups.all()) m.parameter_bytes += 16.0 * (double)g->size();
+  if (batch > 0 && length > 0) {
+    double floats = 0;
+    root.visit([&](const Layer& l, int) { floats += l.activation_floats((double)batch, (double)length); });
+    m.activation_bytes = 4.0 * floats;
+  }
+  return m;
+}
+
 LayerBuild LayerBuild::in_group(const std::string& name) const {
   MOMP_CHECK(groups, "LayerBuild: no parameter groups to take group '" << name << "' from");
   LayerBuild b = *this;

@@ -53,6 +53,13 @@ class Layer {
   size_t param_count() const;
   /// Depth-first visit (this layer first), with the depth below the starting layer.
   void visit(const std::function<void(const Layer&, int depth)>& fn, int depth = 0) const;
+  /// A rough count of the floats this layer's own forward (not its children's) keeps on the
+  /// device in a training step over `batch` sequences of `length` positions, gradients
+  /// included; estimate_memory sums it over the tree. The default counts one output row of
+  /// width out (G * out for a stack of G) per weight of rank >= 2, four times: the output, its
+  /// gradient, and about as much again for the elementwise ops around it (bias, activation,
+  /// dropout, residual, norm). Attention adds its score matrices, embeddings their own rows.
+  virtual double activation_floats(double batch, double length) const;
 
  protected:
   /// Declares `<path>.<name>` in the build's current group.
@@ -113,6 +120,23 @@ std::unique_ptr<Role> build_layer_as(const ConfigNode& node, const typename Role
   if (!registry.contains(type)) fail_layer_type(node, type, Role::kRole, registry.joined_names());
   return registry.get(type, Role::kRole).make(node, args, build, path);
 }
+
+/// Device memory a model would need (docs/training.md, Memory estimate), in bytes as doubles so
+/// that no product of sizes can overflow.
+struct MemoryEstimate {
+  double parameter_bytes = 0;    ///< values, gradients and both Adam moments: 16 bytes a float
+  double activation_bytes = 0;   ///< rough: one training step's activations (0 without a shape)
+  size_t batch = 0, length = 0;  ///< the shape the activations are estimated for
+  double total() const { return parameter_bytes + activation_bytes; }
+  /// "3.42 GiB (parameters 1.10 GiB with gradients and Adam moments, activations 2.32 GiB for
+  /// batch 32 x length 300)".
+  std::string describe() const;
+};
+/// The estimate for the tree at `root`, whose parameters `groups` hold (declared, not yet
+/// allocated); batch or length 0 leaves the activations out.
+MemoryEstimate estimate_memory(const Layer& root, const ParamGroups& groups, size_t batch, size_t length);
+/// "1.5 GiB", "12.0 MiB", "512 B".
+std::string format_bytes(double bytes);
 
 /// The module tree with parameter counts per module and the total.
 std::string describe_tree(const Layer& root);

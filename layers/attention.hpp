@@ -24,6 +24,11 @@ class MultiHeadAttention : public Layer {
   MultiHeadAttention(const Options& options, LayerBuild& build, const std::string& path);
   std::string type() const override { return "multi_head_attention"; }
   std::string describe() const override;
+  /// The score and probability matrices [B, heads, T, T] and their gradients (the projections
+  /// are child Linears, counted there).
+  double activation_floats(double batch, double length) const override {
+    return 4.0 * batch * (double)options_.heads * length * length;
+  }
   /// query [B, Tq, d], key_value [B, Tk, d]; `masks` carries causal / lengths / query offset
   /// (its heads, scale and dropout are taken from this layer's options).
   Var forward(Tape& tape, const Var& query, const Var& key_value, AttentionOptions masks);

@@ -26,6 +26,12 @@ class GroupedEncoderLayer : public Layer {
  public:
   GroupedEncoderLayer(size_t groups, const CausalNetOptions& o, LayerBuild& build, const std::string& path);
   std::string type() const override { return "grouped_encoder_layer"; }
+  /// The default's projection and feed-forward rows, plus G groups of [B, heads, T, T] score
+  /// and probability matrices and their gradients.
+  double activation_floats(double batch, double length) const override {
+    return Layer::activation_floats(batch, length) +
+           4.0 * (double)groups_ * batch * (double)o_.num_heads * length * length;
+  }
   /// x [B, T, G * d]. With k_cache / v_cache ([B, max_len, G * d], zero-filled) the T rows are
   /// positions offset.. of the sequence: their keys and values are written into the caches and
   /// attention reads the caches (causal, query offset).

@@ -18,6 +18,10 @@ class TokenEmbedding : public SequenceLayer {
   TokenEmbedding(const Options& options, LayerBuild& build, const std::string& path);
   std::string type() const override { return "token_embedding"; }
   std::string describe() const override;
+  /// The looked-up rows and their gradient (not vocabulary-wide rows, as the default counts).
+  double activation_floats(double batch, double length) const override {
+    return 2.0 * batch * length * (double)options_.dim;
+  }
   Var forward(Tape& tape, const Var& ids, const SeqContext& ctx = {}) override;
 
  private:
@@ -37,6 +41,10 @@ class PositionalEncoding : public Layer {
   PositionalEncoding(const Options& options, LayerBuild& build, const std::string& path);
   std::string type() const override { return "positional_encoding"; }
   std::string describe() const override { return "max_len " + std::to_string(options_.max_len); }
+  /// The table, built at first use.
+  double activation_floats(double, double) const override {
+    return (double)options_.max_len * (double)options_.dim;
+  }
   /// `offset` is the position of x's first row (KV-cache decoding feeds one row at a time).
   Var forward(Tape& tape, const Var& x, size_t offset = 0);
   /// Builds the table now (one host upload), so a later decode loop does no host transfer.

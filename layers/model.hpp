@@ -60,16 +60,22 @@ struct ModelSizes {
   size_t src_vocab = 0;    ///< source vocabulary incl. specials
   size_t gloss_vocab = 0;  ///< CTC vocabulary incl. blank (0: no gloss data)
   size_t frame_size = 0;   ///< values per frame
+  /// The shape of a step's batch for the memory estimate: sequences and positions (the
+  /// longest source or target); 0 leaves the activations out of it.
+  size_t batch = 0, length = 0;
 };
 
 struct BuiltModel {
   std::unique_ptr<ParamGroups> groups;  ///< named by the layers that own them ("main", "gating", ...)
   std::unique_ptr<Model> model;
+  MemoryEstimate memory;  ///< what the model needs on the device (docs/training.md, Memory estimate)
 };
 
 /// Builds the model of a `model:` section. With a device the parameter groups are allocated and
-/// initialised (group i from seed + i, in the order the layers created them); without one
-/// (describe) nothing is allocated.
+/// initialised (group i from seed + i, in the order the layers created them), after checking
+/// that the memory estimate fits the device's global memory: a ConfigError naming the model
+/// section, the size it would need and the device's, before anything is allocated. Without a
+/// device (describe) nothing is allocated.
 BuiltModel build_model(const ConfigNode& model_section, const ModelSizes& sizes, Device* device = nullptr,
                        uint64_t seed = 1);
 

@@ -114,7 +114,16 @@ BuiltModel build_model(const ConfigNode& model_section, const ModelSizes& sizes,
   build.gloss_vocab = sizes.gloss_vocab;
   build.frame_size = sizes.frame_size;
   built.model = build_layer_as<Model>(model_section, {}, build, "");
-  if (device) built.groups->finalize(*device, seed);
+  built.memory = estimate_memory(*built.model, *built.groups, sizes.batch, sizes.length);
+  if (device) {
+    const DeviceInfo& info = device->info();
+    if (built.memory.total() > (double)info.global_mem_bytes)
+      model_section.fail("", "the model needs about " + built.memory.describe() +
+                                 " of device memory, more than the " +
+                                 format_bytes((double)info.global_mem_bytes) + " of " + info.name +
+                                 "; make it smaller (or lower training.batch_size, data.max_sent_length)");
+    built.groups->finalize(*device, seed);
+  }
   return built;
 }
 

@@ -9,6 +9,7 @@
 #include "experiments/train/stage.hpp"
 #include "experiments/train/training_config.hpp"
 #include "layers/model.hpp"
+#include "tests/test_device.hpp"
 
 using namespace momp;
 
@@ -166,4 +167,37 @@ TEST_CASE("inputs: training options out of range fail with file, line and key", 
   CHECK_THAT(stage_error("stage: {type: bcd, eps_steps: -1}"), Catch::Contains("key 'stage.eps_steps'"));
   CHECK_THAT(stage_error("stage: {type: bcd, f_per_g: 0}"), Catch::Contains("key 'stage.f_per_g'"));
   CHECK_THAT(stage_error("stage: {type: joint, epsilon: -0.5}"), Catch::Contains("key 'stage.epsilon'"));
+}
+
+TEST_CASE("inputs: a model too large for the device is refused before anything is allocated, with its size",
+          "[inputs][models]") {
+  Device& d = momp::test::test_device();
+  ConfigNode root = ConfigNode::load_string(kMompModel, "m.yaml");
+  // Parameters alone: 2 x 2^16-wide stacks are about 2^38 floats, 16 bytes each with the
+  // gradients and Adam moments, far beyond any device.
+  root.apply_override("model.encoder.hidden_size=65536");
+  root.apply_override("model.decoder.hidden_size=65536");
+  const DeviceCounters before = d.counters();
+  CHECK_THROWS_WITH(build_model(root.section("model"), {11, 7, 151, 16, 100}, &d, 1),
+                    Catch::Contains("m.yaml:2: key 'model': the model needs about") &&
+                        Catch::Contains("GiB (parameters") &&
+                        Catch::Contains("of device memory, more than the") && Catch::Contains(d.info().name));
+  CHECK(counters_since(d.counters(), before).buffer_allocations == 0);
+  CHECK(counters_since(d.counters(), before).bytes_to_device == 0);
+
+  // Activations alone: a small model on a huge batch of long sequences (attention's scores).
+  ConfigNode small = ConfigNode::load_string(kMompModel, "m.yaml");
+  CHECK_THROWS_WITH(build_model(small.section("model"), {11, 7, 151, 65536, 1u << 20}, &d, 1),
+                    Catch::Contains("activations") && Catch::Contains("batch 65536 x length 1048576"));
+  CHECK(counters_since(d.counters(), before).buffer_allocations == 0);
+
+  // What fits is built, and the estimate is what describe prints: 16 bytes a parameter float.
+  BuiltModel built = build_model(small.section("model"), {11, 7, 151, 4, 20}, &d, 1);
+  double floats = 0;
+  for (const auto& g : built.groups->all()) floats += (double)g->size();
+  CHECK(built.memory.parameter_bytes == 16.0 * floats);
+  CHECK(built.memory.activation_bytes > 0.0);
+  CHECK(built.memory.describe().find("for batch 4 x length 20") != std::string::npos);
+  BuiltModel no_shape = build_model(small.section("model"), {11, 7, 151});
+  CHECK(no_shape.memory.activation_bytes == 0.0);
 }

@@ -1,7 +1,7 @@
 // `momp describe CONFIG`: the model's module tree with parameter counts per module and in
 // total. Reads the data: section only for the vocabulary sizes (train's skeleton values are
 // counted for the length filter, not parsed; nothing when both vocabulary files are set) and
-// model:.
+// model:, then the memory estimate (docs/training.md, Memory estimate) beside the device's memory.
 #include <cstdio>
 
 #include "experiments/data/corpus.hpp"
@@ -22,8 +22,12 @@ std::function<int()> setup_describe(CLI::App& sub) {
     for (const auto& s : *sets) root.apply_override(s);
     DataConfig data = DataConfig::from_config(root);
     RunVocabularies vocabs = load_run_vocabularies(data);
-    BuiltModel built =
-        build_model(root.section("model"), {vocabs.source.size(), vocabs.gloss.size(), kFrameValues});
+    // The memory estimate's shape: training.batch_size sequences of data.max_sent_length (the
+    // longest a training sequence can be; the trainer uses the longest it loaded).
+    const size_t batch = root.child("training").get_size("batch_size", 32, 1, 65536);
+    const size_t length = (size_t)data.max_sent_length;
+    BuiltModel built = build_model(root.section("model"),
+                                   {vocabs.source.size(), vocabs.gloss.size(), kFrameValues, batch, length});
     std::printf("config: %s\nvocabularies: source %zu, gloss %zu (%s)\n\n", config->c_str(),
                 vocabs.source.size(), vocabs.gloss.size(), vocabs.origin.c_str());
     std::printf("%-48s %12s  %s\n", "module (type)", "parameters", "options");
@@ -31,6 +35,11 @@ std::function<int()> setup_describe(CLI::App& sub) {
     std::printf("parameter groups:");
     for (const auto& g : built.groups->all()) std::printf(" %s %zu", g->name().c_str(), g->count());
     std::printf("\n");
+    const DeviceInfo& info = cli_device()->info();
+    const bool fits = built.memory.total() <= (double)info.global_mem_bytes;
+    std::printf("device memory: about %s; the device has %s (%s)\n", built.memory.describe().c_str(),
+                format_bytes((double)info.global_mem_bytes).c_str(),
+                fits ? "fits" : "does not fit: train and test refuse it");
     return 0;
   };
 }

@@ -47,7 +47,8 @@ std::unique_ptr<BenchModel> bench_model(Device& d, const std::string& config, co
   ConfigNode root = ConfigNode::load_file(config);
   for (const auto& s : o.sets) root.apply_override(s);
   auto m = std::make_unique<BenchModel>();
-  m->built = build_model(root.section("model"), {o.src_vocab, o.gloss_vocab, kFrameSize}, &d, 1);
+  m->built =
+      build_model(root.section("model"), {o.src_vocab, o.gloss_vocab, kFrameSize, o.batch, o.frames}, &d, 1);
   Model& model = *m->built.model;
   const MixtureRun run = model.default_run();
   m->step_models.emplace_back("cached", model.step_model(run));

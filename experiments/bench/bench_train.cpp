@@ -108,7 +108,8 @@ int run_train_bench(const TrainBenchOptions& o, const DeviceOpener& open_device)
     TrainingConfig cfg = TrainingConfig::from_config(root);
     const ConfigNode model_section = root.section("model");
     BuiltModel built =
-        build_model(model_section, {o.src_vocab, o.gloss_vocab, kFrameValues}, device.get(), cfg.random_seed);
+        build_model(model_section, {o.src_vocab, o.gloss_vocab, kFrameValues, o.batch, o.frames},
+                    device.get(), cfg.random_seed);
     Model& model = *built.model;
     ParamGroups& groups = *built.groups;
     std::vector<std::string> names;

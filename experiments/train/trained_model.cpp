@@ -44,8 +44,11 @@ TrainedModel load_trained_model(Device& device, const ConfigNode& root, const st
                     " values, found " + std::to_string(m.start_frame.size()));
   const nlohmann::json stats = nlohmann::json::parse(read_run_file(file("data_stats.json")));
   m.max_train_frames = stats.at("max_train_frames").get<size_t>();
-  m.built = build_model(root.section("model"), {m.vocabs.source.size(), m.vocabs.gloss.size(), kFrameValues},
-                        &device);
+  // The memory check: decoding batches of training.batch_size up to the longest train sequence.
+  const size_t batch = training.get_size("batch_size", 32, 1, 65536);
+  m.built = build_model(
+      root.section("model"),
+      {m.vocabs.source.size(), m.vocabs.gloss.size(), kFrameValues, batch, m.max_train_frames}, &device);
   m.state = load_checkpoint(m.checkpoint, m.built.groups->pointers(), false);
   return m;
 }

@@ -268,8 +268,13 @@ Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& opt
 
   const ConfigNode model_section = root.section("model");
   s.noise_on = model_section.get<bool>("gaussian_noise", false);
-  s.built = build_model(model_section, {s.vocabs.source.size(), s.vocabs.gloss.size(), kFrameValues}, &device,
-                        s.cfg.random_seed);
+  size_t max_frames = 0;
+  for (const Sequence& q : s.train.sequences) max_frames = std::max(max_frames, q.frames);
+  // Refused here, before any device allocation, when the estimate exceeds the device's memory.
+  s.built =
+      build_model(model_section,
+                  {s.vocabs.source.size(), s.vocabs.gloss.size(), kFrameValues, s.cfg.batch_size, max_frames},
+                  &device, s.cfg.random_seed);
   std::vector<std::string> group_names;
   for (const auto& g : s.built.groups->all()) group_names.push_back(g->name());
   if (!s.built.groups->find(s.cfg.stop_group))
@@ -318,8 +323,6 @@ Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& opt
     frame.precision(9);
     for (size_t i = 0; i < s.start_frame.size(); ++i) frame << (i ? " " : "") << s.start_frame[i];
     s.run_dir->write_file("start_frame.txt", frame.str() + "\n");
-    size_t max_frames = 0;
-    for (const Sequence& q : s.train.sequences) max_frames = std::max(max_frames, q.frames);
     json stats = {
         {"train_sequences", s.train.sequences.size()}, {"max_train_frames", max_frames}, {"src", s.data.src}};
     s.run_dir->write_file("data_stats.json", stats.dump(2) + "\n");
