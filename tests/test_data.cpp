@@ -442,7 +442,10 @@ TEST_CASE("gloss_cleanup: PT-format glosses load as written by default, cleaned 
   CHECK(cleaned.sequences[1].gloss == "A+A+B");  // single letters join as spelling (rule 4)
 
   // The data: key reaches the loader and the vocabularies.
-  const std::string yaml = "data:\n  train: " + p + "\n  dev: " + p + "\n  test: " + p + "\n";
+  // dev reads a copy: two splits on one prefix are refused.
+  for (const char* ext : {".text", ".gloss", ".files", ".skels"})
+    std::filesystem::copy_file(p + ext, p + "_dev" + ext, std::filesystem::copy_options::overwrite_existing);
+  const std::string yaml = "data:\n  train: " + p + "\n  dev: " + p + "_dev\n  test: " + p + "_test\n";
   DataConfig none = DataConfig::from_config(ConfigNode::load_string(yaml, "cfg.yaml"));
   DataConfig clean =
       DataConfig::from_config(ConfigNode::load_string(yaml + "  gloss_cleanup: phoenix\n", "cfg.yaml"));
@@ -536,7 +539,7 @@ TEST_CASE("run vocabularies come from the train sequences the length filter keep
              skels_line(3) + "\n" + skels_line(4) + "\n" + skels_line(8) + "\n" + skels_line(3) + "\n");
   auto config = [&](const std::string& extra) {
     return DataConfig::from_config(ConfigNode::load_string("data:\n  train: " + train + "\n  dev: " + train +
-                                                               "\n  test: " + train +
+                                                               "_dev\n  test: " + train + "_test" +
                                                                "\n  max_sent_length: 5\n" + extra,
                                                            "cfg.yaml"));
   };
@@ -583,6 +586,49 @@ TEST_CASE("run vocabularies come from the train sequences the length filter keep
   CHECK_THAT(
       data_error([&] { load_run_vocabularies(config("  src_vocab: " + dir.prefix("src.txt") + "\n")); }),
       Catch::Contains(train + ".skels: cannot open"));
+}
+
+// ---- malformed inputs (issue 14) ----
+
+TEST_CASE("data: values outside float range, directories for files and splits on one prefix are refused",
+          "[data][inputs]") {
+  TempDir dir;
+  const std::string p = dir.prefix("train");
+  write_corpus(p, {3, 2}, {2, 3});
+  auto load = [&] { load_pt_split("train", p, LoadOptions{}); };
+  REQUIRE(data_error(load).empty());
+  // 1e39 is a double but Inf as a float (the statistics printed inf before).
+  std::string line = skels_line(2);
+  line.replace(0, line.find(' '), "1e39");
+  write_file(p + ".skels", skels_line(3) + "\n" + line + "\n");
+  CHECK_THAT(data_error(load), Catch::Contains(p + ".skels:2: value 1 ('1e39') is outside float range"));
+  line = skels_line(2);
+  line.replace(0, line.find(' '), "-3.5e38");
+  write_file(p + ".skels", skels_line(3) + "\n" + line + "\n");
+  CHECK_THAT(data_error(load), Catch::Contains(p + ".skels:2: value 1 ('-3.5e38') is outside float range"));
+  write_corpus(p, {3, 2}, {2, 3});
+
+  // A directory where a file belongs: the loader names it, the data: reader names its key.
+  fs::remove(p + ".gloss");
+  fs::create_directory(p + ".gloss");
+  CHECK_THAT(data_error(load), Catch::Contains(p + ".gloss: is a directory, expected a file"));
+  const std::string yaml =
+      "data:\n  train: " + p + "\n  dev: " + dir.prefix("dev") + "\n  test: " + dir.prefix("test") + "\n";
+  CHECK_THAT(config_error(yaml), Catch::Contains("cfg.yaml:2: key 'data.train': '" + p +
+                                                 ".gloss' is a directory, expected a file"));
+  CHECK_THAT(config_error(yaml + "  src_vocab: " + dir.path.string() + "\n"),
+             Catch::Contains("cfg.yaml:5: key 'data.src_vocab'") && Catch::Contains("is a directory"));
+  CHECK_THAT(data_error([&] { Vocabulary::load(dir.path.string(), Vocabulary::Kind::source); }),
+             Catch::Contains(dir.path.string() + ": is a directory"));
+  CHECK_THROWS_WITH(ConfigNode::load_file(dir.path.string()),
+                    Catch::Contains(dir.path.string() + ": is a directory, expected a YAML config file"));
+
+  // Two splits on one prefix (also after normalisation) would read the same files.
+  CHECK_THAT(config_error("data:\n  train: a/train\n  dev: a/train\n  test: a/test\n"),
+             Catch::Contains("cfg.yaml:3: key 'data.dev': 'a/train' is also the train prefix"));
+  CHECK_THAT(config_error("data:\n  train: a/train\n  dev: a/dev\n  test: ./a/../a/dev\n"),
+             Catch::Contains("cfg.yaml:4: key 'data.test'") && Catch::Contains("also the dev prefix"));
+  CHECK(config_error("data:\n  train: a/train\n  dev: a/train2\n  test: a/test\n").empty());
 }
 
 // ---- data: config ----
@@ -778,8 +824,10 @@ TEST_CASE("momp data prints statistics and --compare exits by the bands", "[data
   CHECK_THAT(text, Catch::Contains("checks passed"));
   CHECK_THAT(text, !Catch::Contains("FAIL"));
   // The test split as candidate misses the frames band (mean 154.0 vs 116.6): exit 3.
+  // (train and test swapped: two splits on one prefix are refused.)
   CHECK(run("configs/phoenix_sample.yaml --set data.train=../shared/data/phoenix14t_sample/test "
-            "--compare ../shared/data/phoenix14t_sample/dev") == 3);
+            "--set data.test=../shared/data/phoenix14t_sample/train --compare "
+            "../shared/data/phoenix14t_sample/dev") == 3);
   CHECK_THAT(output(), Catch::Contains("FAIL"));
   // A bad prefix and a bad key are errors with their own exit codes.
   CHECK(run("configs/phoenix_sample.yaml --compare ../shared/data/phoenix14t_sample/train.skels") == 1);

@@ -29,12 +29,34 @@ DataConfig DataConfig::from_node(const ConfigNode& node) {
   c.train = node.require<std::string>("train");
   c.dev = node.require<std::string>("dev");
   c.test = node.require<std::string>("test");
-  for (const char* key : {"train", "dev", "test"})
+  namespace fs = std::filesystem;
+  const char* const splits[] = {"train", "dev", "test"};
+  for (const char* key : splits)
     if (c.prefix(key).empty()) node.fail(key, "expected a path prefix, got an empty string");
+  // Two splits on one prefix would read (and momp synth write) the same files.
+  for (size_t i = 0; i < 3; ++i)
+    for (size_t j = 0; j < i; ++j)
+      if (fs::path(c.prefix(splits[i])).lexically_normal() ==
+          fs::path(c.prefix(splits[j])).lexically_normal())
+        node.fail(splits[i], "'" + c.prefix(splits[i]) + "' is also the " + splits[j] +
+                                 " prefix; each split needs its own files");
   c.skip_frames = (int)node.get_size("skip_frames", c.skip_frames, 1, 1000);
   c.max_sent_length = (int)node.get_size("max_sent_length", c.max_sent_length);
   c.src_vocab = node.get<std::string>("src_vocab", "");
   c.gloss_vocab = node.get<std::string>("gloss_vocab", "");
+  // A directory where a file belongs: named with its key here, not as a read error later.
+  std::error_code ec;
+  for (const char* key : {"src_vocab", "gloss_vocab"}) {
+    const std::string& path = std::string(key) == "src_vocab" ? c.src_vocab : c.gloss_vocab;
+    if (!path.empty() && fs::is_directory(path, ec))
+      node.fail(key, "'" + path + "' is a directory, expected a vocabulary file");
+  }
+  for (const char* key : splits)
+    for (const std::string& ext : {std::string("text"), c.gloss, c.trg, c.files, std::string("prims")}) {
+      const std::string path = c.prefix(key) + "." + ext;
+      if (fs::is_directory(path, ec))
+        node.fail(key, "'" + path + "' is a directory, expected a file of the split");
+    }
   return c;
 }
 

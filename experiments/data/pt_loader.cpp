@@ -5,6 +5,7 @@
 #include <sys/stat.h>
 
 #include <cerrno>
+#include <cfloat>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -34,6 +35,9 @@ bool is_space(int c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' ||
 class LineReader {
  public:
   explicit LineReader(std::string path) : path_(std::move(path)), buf_(1 << 16) {
+    struct stat st;
+    if (::stat(path_.c_str(), &st) == 0 && S_ISDIR(st.st_mode))
+      throw DataError(path_ + ": is a directory, expected a file");
     file_ = std::fopen(path_.c_str(), "rb");
     if (!file_) throw DataError(path_ + ": cannot open: " + std::strerror(errno));
   }
@@ -177,6 +181,8 @@ std::string parse_value(const char* tok, size_t len, double* out) {
   if (r.ec != std::errc() || r.ptr != e) return "is not a number";
   if (std::isnan(*out)) return "is NaN";
   if (std::isinf(*out)) return "is Inf";
+  // Frames are float32 on the device: a larger magnitude would become Inf there.
+  if (std::fabs(*out) > FLT_MAX) return "is outside float range (magnitude above 3.4e38)";
   return "";
 }
 

@@ -2,6 +2,7 @@
 #include "experiments/data/vocabulary.hpp"
 
 #include <algorithm>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -41,6 +42,9 @@ Vocabulary Vocabulary::build(Kind kind, const std::vector<std::string>& lines, i
 }
 
 Vocabulary Vocabulary::load(const std::string& path, Kind kind) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    throw DataError(path + ": is a directory, expected a vocabulary file");
   std::ifstream in(path);
   if (!in) throw DataError(path + ": cannot open the vocabulary file");
   Vocabulary v(kind);
