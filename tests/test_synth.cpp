@@ -544,3 +544,40 @@ TEST_CASE("synth: momp synth writes its directory whole, alone, never over forei
   }
   fs::remove_all(dir);
 }
+
+TEST_CASE(
+    "synth: the data: section, the prefixes, --seed and --threads are checked before anything is written",
+    "[synth][cli][inputs]") {
+  using momp::test::quoted;
+  using momp::test::run_command;
+  const std::string dir = temp_dir("checks");
+  const std::string config = std::string(MOMP_SOURCE_DIR) + "/configs/synth_quickstart.yaml";
+  const std::string out = dir + "/out";
+  const std::string synth = quoted(MOMP_BINARY) + " synth " + quoted(config) + " --out " + quoted(out) +
+                            " --set 'synth.sizes={train: 4, dev: 2, test: 2}' ";
+  auto refused = [&](const std::string& args, const std::string& message) {
+    const auto r = run_command(synth + args + " 2>&1");
+    INFO(args << ": " << r.output);
+    CHECK(r.status != 0);
+    CHECK_THAT(r.output, Catch::Contains(message));
+    CHECK_FALSE(fs::exists(out));
+  };
+  // The data: section --out copies into out/config.yaml is read as `momp data` will read it.
+  refused("--set data.skip_frames=0", "key 'data.skip_frames': expected an integer in [1, 1000], got '0'");
+  refused("--set data.bogus=1", "key 'data.bogus': unknown key");
+  refused("--set data.src=video", "key 'data.src': expected text or gloss");
+  // Empty, hidden and shared prefixes (dot-files and merged splits before).
+  refused("--set 'data.train=\"\"'", "key 'data.train': expected a path prefix, got an empty string");
+  refused("--set data.train=data/", "key 'data.train': expected a file prefix");
+  refused("--set data.train=data/.x", "key 'data.train': the prefix '.x' would write hidden files");
+  refused("--set data.dev=data/synth_quickstart/train",
+          "key 'data.dev': 'data/synth_quickstart/train' is also "
+          "the train prefix");
+  refused("--set data.train=a/x --set data.dev=b/x", "key 'data.dev': two splits share the basename 'x'");
+  // Negative --seed and --threads were ignored before.
+  refused("--seed -5", "--seed: Value -5 not in range");
+  refused("--threads -2", "--threads: Value -2 not in range");
+  CHECK(run_command(synth + "--seed 3 --threads 1 2>&1").status == 0);
+  CHECK(fs::exists(out + "/train.skels"));
+  fs::remove_all(dir);
+}

@@ -17,6 +17,7 @@
 #include "core/atomic_output.hpp"
 #include "core/config.hpp"
 #include "experiments/app/command.hpp"
+#include "experiments/data/data_config.hpp"
 #include "experiments/data/pt_writer.hpp"
 #include "experiments/data/synth/synth_corpus.hpp"
 
@@ -54,13 +55,18 @@ int run_synth(const SynthArgs& a) {
 
   // The output is one directory, written as a whole through a OneShotOutputDir
   // (docs/outputs.md): --out DIR, else the directory holding the data: prefixes. Split X is
-  // DIR/<basename of data.X>.
+  // DIR/<basename of data.X>. The data: section is checked as `momp data` will read it (keys,
+  // ranges, no two splits on one prefix), since --out copies it into DIR/config.yaml.
   const ConfigNode data = root.section("data");
+  DataConfig::from_node(data);
   std::vector<std::string> prefixes, names;
   for (const char* split : synth::kSplits) {
     const fs::path p = fs::path(data.require<std::string>(split)).lexically_normal();
     if (p.filename().empty() || p.filename() == "." || p.filename() == "..")
       data.fail(split, "expected a file prefix such as data/corpus/" + std::string(split));
+    if (p.filename().string()[0] == '.')
+      data.fail(split, "the prefix '" + p.filename().string() + "' would write hidden files (" +
+                           p.filename().string() + ".text, ...); use a name such as " + split);
     for (const auto& n : names)
       if (n == p.filename().string()) data.fail(split, "two splits share the basename '" + n + "'");
     names.push_back(p.filename().string());
@@ -143,8 +149,9 @@ std::function<int()> setup_synth(CLI::App& sub) {
   sub.add_option("--out", a->out,
                  "output directory: splits go to DIR/<basename of data.train|dev|test> and "
                  "DIR/config.yaml points at them (default: the data: prefixes themselves)");
-  sub.add_option("--seed", a->seed, "override synth.seed");
-  sub.add_option("--threads", a->threads, "override synth.threads (0 = all hardware threads)");
+  sub.add_option("--seed", a->seed, "override synth.seed")->check(CLI::Range(0L, (long)INT64_MAX));
+  sub.add_option("--threads", a->threads, "override synth.threads (0 = all hardware threads)")
+      ->check(CLI::Range(0, 1024));
   sub.add_flag("--force", a->force, "replace an output directory that holds files momp synth did not write");
   sub.add_flag("--list-primitives", a->list_primitives, "print the shared primitive inventory and exit");
   sub.add_option("--set", a->overrides, "override a config key, e.g. --set synth.limit=100");
