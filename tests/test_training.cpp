@@ -349,6 +349,28 @@ TEST_CASE("training: resume after stopping mid-cycle gives the bits of a straigh
   CHECK(steps == std::vector<uint64_t>{6, 12});
 }
 
+TEST_CASE("training: a group the model lacks and a model too large for the device name file and key",
+          "[training][inputs]") {
+  TempDir dir("groups");
+  const std::string t = "  max_steps: 2\n  validation_freq: 2\n";
+  CHECK_THROWS_WITH(train(tiny_config(dir / "a", kPtModel, t + "  stop_group: gating\n")),
+                    Catch::Contains("tiny.yaml:") && Catch::Contains("key 'training.stop_group'") &&
+                        Catch::Contains("its groups: main"));
+  CHECK_THROWS_WITH(
+      train(tiny_config(dir / "b", kPtModel, t + "  group_learning_rates: {gating: 0.1}\n")),
+      Catch::Contains("tiny.yaml:") && Catch::Contains("key 'training.group_learning_rates.gating'"));
+  // Refused before anything is allocated: 2^16-wide stacks need terabytes.
+  const std::string huge = R"(
+model:
+  type: progressive_transformer
+  encoder: {num_layers: 1, num_heads: 2, hidden_size: 65536, ff_size: 64}
+  decoder: {num_layers: 1, num_heads: 2, hidden_size: 65536, ff_size: 64}
+)";
+  CHECK_THROWS_WITH(
+      train(tiny_config(dir / "c", huge, t)),
+      Catch::Contains("key 'model': the model needs about") && Catch::Contains("for batch 8 x length"));
+}
+
 TEST_CASE("training: the run directory is refused without --resume or --overwrite", "[training]") {
   TempDir dir("rundir");
   const std::string t = "  max_steps: 2\n  validation_freq: 2\n";

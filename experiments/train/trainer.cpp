@@ -276,12 +276,20 @@ Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& opt
                   {s.vocabs.source.size(), s.vocabs.gloss.size(), kFrameValues, s.cfg.batch_size, max_frames},
                   &device, s.cfg.random_seed);
   std::vector<std::string> group_names;
-  for (const auto& g : s.built.groups->all()) group_names.push_back(g->name());
+  std::string groups_text;
+  for (const auto& g : s.built.groups->all()) {
+    group_names.push_back(g->name());
+    groups_text += (groups_text.empty() ? "" : ", ") + g->name();
+  }
+  const ConfigNode training = root.section("training");
   if (!s.built.groups->find(s.cfg.stop_group))
-    throw ConfigError("training.stop_group: the model has no parameter group '" + s.cfg.stop_group + "'");
+    training.fail("stop_group", "the model has no parameter group '" + s.cfg.stop_group +
+                                    "' (its groups: " + groups_text + ")");
   for (const auto& kv : s.cfg.group_learning_rates)
     if (!s.built.groups->find(kv.first))
-      throw ConfigError("training.group_learning_rates: the model has no parameter group '" + kv.first + "'");
+      training.child("group_learning_rates")
+          .fail(kv.first,
+                "the model has no parameter group '" + kv.first + "' (its groups: " + groups_text + ")");
 
   s.adam = std::make_unique<Adam>(device, s.built.groups->pointers(), s.cfg.adam);
   for (const auto& name : group_names) s.adam->set_lr(name, s.cfg.learning_rate_of(name));
