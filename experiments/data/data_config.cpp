@@ -46,11 +46,9 @@ DataConfig DataConfig::from_node(const ConfigNode& node) {
   c.gloss_vocab = node.get<std::string>("gloss_vocab", "");
   // A directory where a file belongs: named with its key here, not as a read error later.
   std::error_code ec;
-  for (const char* key : {"src_vocab", "gloss_vocab"}) {
-    const std::string& path = std::string(key) == "src_vocab" ? c.src_vocab : c.gloss_vocab;
-    if (!path.empty() && fs::is_directory(path, ec))
-      node.fail(key, "'" + path + "' is a directory, expected a vocabulary file");
-  }
+  for (const Ext& vocab : {Ext{"src_vocab", &c.src_vocab}, Ext{"gloss_vocab", &c.gloss_vocab}})
+    if (!vocab.second->empty() && fs::is_directory(*vocab.second, ec))
+      node.fail(vocab.first, "'" + *vocab.second + "' is a directory, expected a vocabulary file");
   for (const char* key : splits)
     for (const std::string& ext : {std::string("text"), c.gloss, c.trg, c.files, std::string("prims")}) {
       const std::string path = c.prefix(key) + "." + ext;
