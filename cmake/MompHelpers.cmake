@@ -11,6 +11,10 @@ function(momp_target_defaults target)
                            -fno-sanitize-recover=all)
     target_link_options(${target} PUBLIC -fsanitize=${MOMP_SANITIZE})
   endif()
+  if(MOMP_FUZZ)  # coverage for libFuzzer in every library the targets reach
+    target_compile_options(${target} PUBLIC -fsanitize=fuzzer-no-link)
+    target_link_options(${target} PUBLIC -fsanitize=fuzzer-no-link)
+  endif()
 endfunction()
 
 # momp_library(NAME DIR folder [OBJECT] [EXCLUDE file...] [EXTRA_SOURCES src...] [USES lib...])

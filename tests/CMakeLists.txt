@@ -16,7 +16,10 @@ foreach(src ${MOMP_TEST_SOURCES})
     message(FATAL_ERROR "${src}: a TEST_CASE name holds ';', which ctest splits into tests that never run: ${bad}")
   endif()
 endforeach()
-add_executable(momp_tests ${MOMP_TEST_SOURCES} ${PROJECT_BINARY_DIR}/generated/test_paths.cpp)
+# tests/fuzz/fuzz_targets.cpp: the fuzz targets, replayed over their seeds and regression
+# inputs by tests/test_inputs.cpp (the fuzz preset builds them for libFuzzer).
+add_executable(momp_tests ${MOMP_TEST_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz_targets.cpp
+                          ${PROJECT_BINARY_DIR}/generated/test_paths.cpp)
 target_link_libraries(momp_tests PRIVATE momp_app momp_bench momp_testing momp_train momp_eval momp_data
                       momp_layers momp_core Catch2::Catch2)
 momp_target_defaults(momp_tests)

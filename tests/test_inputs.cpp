@@ -3,12 +3,17 @@
 // regression tests.
 #include <catch2/catch.hpp>
 
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
 
 #include "core/config.hpp"
+#include "core/source_dir.hpp"
 #include "experiments/train/stage.hpp"
 #include "experiments/train/training_config.hpp"
 #include "layers/model.hpp"
+#include "tests/fuzz/fuzz_targets.hpp"
 #include "tests/test_device.hpp"
 
 using namespace momp;
@@ -200,4 +205,28 @@ TEST_CASE("inputs: a model too large for the device is refused before anything i
   CHECK(built.memory.describe().find("for batch 4 x length 20") != std::string::npos);
   BuiltModel no_shape = build_model(small.section("model"), {11, 7, 151});
   CHECK(no_shape.memory.activation_bytes == 0.0);
+}
+
+TEST_CASE("inputs: every fuzz seed and every input that broke something passes its fuzz target",
+          "[inputs][fuzz]") {
+  namespace fs = std::filesystem;
+  using Target = std::string (*)(const uint8_t*, size_t);
+  const std::string source = source_dir(), fuzz = source + "/tests/fuzz/corpus/";
+  const std::vector<std::pair<Target, std::vector<std::string>>> targets = {
+      {fuzz::config, {source + "/configs", fuzz + "config"}},
+      {fuzz::pt_files, {fuzz + "pt_files"}},
+      {fuzz::score, {fuzz + "score"}}};
+  size_t inputs = 0;
+  for (const auto& [target, dirs] : targets)
+    for (const std::string& dir : dirs)
+      for (const auto& entry : fs::directory_iterator(dir)) {
+        std::ifstream in(entry.path(), std::ios::binary);
+        std::stringstream bytes;
+        bytes << in.rdbuf();
+        const std::string b = bytes.str();
+        INFO(entry.path().string());
+        CHECK(target(reinterpret_cast<const uint8_t*>(b.data()), b.size()) == "");
+        ++inputs;
+      }
+  CHECK(inputs >= 30);
 }

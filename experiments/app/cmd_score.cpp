@@ -18,16 +18,7 @@ struct ScoreOptions {
 };
 
 int run_score(const ScoreOptions& o) {
-  const auto hyps = metrics::read_lines(o.hyp, "hypothesis file");
-  const auto refs = metrics::read_lines(o.ref, "reference file");
-  MOMP_REQUIRE(hyps.size() == refs.size(), DataError,
-               "hypothesis file '" << o.hyp << "' has " << hyps.size() << " lines but reference file '"
-                                   << o.ref << "' has " << refs.size() << "; they must be line-parallel");
-  MOMP_REQUIRE(
-      !hyps.empty(), DataError,
-      "hypothesis file '" << o.hyp << "' and reference file '" << o.ref << "' have no lines to score");
-
-  for (const auto& [name, value] : metrics::text_scores(hyps, refs, o.gloss))
+  for (const auto& [name, value] : metrics::score_files(o.hyp, o.ref, o.gloss))
     std::printf("%s %.2f\n", name.c_str(), value);
   return 0;
 }

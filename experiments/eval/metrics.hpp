@@ -93,6 +93,11 @@ double corpus_chrf(const std::vector<std::string>& hyps, const std::vector<std::
 std::vector<std::pair<std::string, double>> text_scores(const std::vector<std::string>& hyps,
                                                         const std::vector<std::string>& refs, bool gloss);
 
+/// `momp score`: text_scores of two line-parallel files; a DataError naming both files when
+/// their line counts differ or they have no lines.
+std::vector<std::pair<std::string, double>> score_files(const std::string& hyp_path,
+                                                        const std::string& ref_path, bool gloss);
+
 // ---- line files (lines.cpp) ----
 
 /// The lines of a UTF-8 text file, as Python's text-mode reading would give them minus the line

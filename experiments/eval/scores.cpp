@@ -19,4 +19,21 @@ std::vector<std::pair<std::string, double>> text_scores(const std::vector<std::s
   return out;
 }
 
+std::vector<std::pair<std::string, double>> score_files(const std::string& hyp_path,
+                                                        const std::string& ref_path, bool gloss) {
+  const auto hyps = read_lines(hyp_path, "hypothesis file");
+  const auto refs = read_lines(ref_path, "reference file");
+  MOMP_REQUIRE(hyps.size() == refs.size(), DataError,
+               "hypothesis file '" << hyp_path << "' has " << hyps.size() << " lines but reference file '"
+                                   << ref_path << "' has " << refs.size() << "; they must be line-parallel");
+  MOMP_REQUIRE(
+      !hyps.empty(), DataError,
+      "hypothesis file '" << hyp_path << "' and reference file '" << ref_path << "' have no lines to score");
+  try {
+    return text_scores(hyps, refs, gloss);
+  } catch (const DataError& e) {  // e.g. WER over references without a token: name the files
+    throw DataError("reference file '" + ref_path + "' (hypothesis file '" + hyp_path + "'): " + e.what());
+  }
+}
+
 }  // namespace momp::metrics

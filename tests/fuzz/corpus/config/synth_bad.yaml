@@ -1,0 +1,3 @@
+synth:
+  seed: -1
+  sizes: {train: 0}
