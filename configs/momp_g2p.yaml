@@ -24,8 +24,10 @@ data:
   dev: data/synth_phoenix/dev
   test: data/synth_phoenix/test
   # Keep every k-th frame. Default 1 (the MOMP paper does not say; docs/model.md, BCD training).
+  # Range: 1..1000.
   skip_frames: 1
   # Drop training sequences with more source tokens or kept frames than this. Default 300.
+  # Range: 1..2^20.
   max_sent_length: 300
 
 model:
@@ -35,7 +37,7 @@ model:
   # Gaussian noise on the decoder input during training (docs/model.md, Gaussian noise
   # augmentation). Default false.
   gaussian_noise: true
-  # Noise scale in units of last epoch's per-feature error std. Default 5.
+  # Noise scale in units of last epoch's per-feature error std. Default 5. Range: finite, >= 0.
   noise_rate: 5
   # An auxiliary head on r: none here (lambda_T = 0 in the G2P tables); ctc adds the CTC
   # translation loss. Default for momp: ctc.
@@ -43,49 +45,49 @@ model:
   encoder:
     # Encoder stack. Default transformer_encoder.
     type: transformer_encoder
-    # Layers. Default 2.
+    # Layers. Default 2. Range: 1..256.
     num_layers: 2
-    # Heads; must divide hidden_size. Default 4 (the paper: 2).
+    # Heads; must divide hidden_size. Default 4 (the paper: 2). Range: 1..2^20.
     num_heads: 2
-    # Width d. Default 512 (the paper: 256).
+    # Width d. Default 512 (the paper: 256). Range: 1..2^20.
     hidden_size: 256
-    # Feed-forward width; the paper does not say, 512 lands at 7.72M. Default 2048.
+    # Feed-forward width; the paper does not say, 512 lands at 7.72M. Default 2048. Range: 1..2^20.
     ff_size: 512
-    # Residual and attention-weight dropout. Default 0.0.
+    # Residual and attention-weight dropout. Default 0.0. Range: [0, 1).
     dropout: 0.0
     # PT's fixed 0.1 feed-forward dropout (docs/model.md, Feed-forward dropout quirk). Default false.
     pt_fixed_ff_dropout: true
     embeddings:
       # Must equal hidden_size. Default hidden_size.
       embedding_dim: 256
-      # Dropout after embedding + positional encoding. Default 0.0.
+      # Dropout after embedding + positional encoding. Default 0.0. Range: [0, 1).
       dropout: 0.0
   decoder:
     # Decoder stack. Default transformer_decoder.
     type: transformer_decoder
-    # Layers. Default 2.
+    # Layers. Default 2. Range: 1..256.
     num_layers: 2
-    # Heads; must divide hidden_size. Default 4 (the paper: 2).
+    # Heads; must divide hidden_size. Default 4 (the paper: 2). Range: 1..2^20.
     num_heads: 2
-    # Width; must equal the encoder's. Default 512 (the paper: 256).
+    # Width; must equal the encoder's. Default 512 (the paper: 256). Range: 1..2^20.
     hidden_size: 256
-    # Feed-forward width. Default 2048.
+    # Feed-forward width. Default 2048. Range: 1..2^20.
     ff_size: 512
-    # Residual and attention-weight dropout. Default 0.0.
+    # Residual and attention-weight dropout. Default 0.0. Range: [0, 1).
     dropout: 0.0
     # PT's fixed 0.1 feed-forward dropout. Default false.
     pt_fixed_ff_dropout: true
     embeddings:
       # Must equal hidden_size. Default hidden_size.
       embedding_dim: 256
-      # Dropout after the frame embedding + positional encoding. Default 0.0.
+      # Dropout after the frame embedding + positional encoding. Default 0.0. Range: [0, 1).
       dropout: 0.0
   pose_head:
     # What turns r into frames. Choices: linear (PT's output layer), motion_primitives (the
     # mixture of motion primitives), mdn (mixture density network). Default for momp:
     # motion_primitives.
     type: motion_primitives
-    # K, the number of motion primitives (Table 1 sweeps 6..10). Default 8.
+    # K, the number of motion primitives (Table 1 sweeps 6..10). Default 8. Range: 1..1024.
     num_experts: 8
     # Mixture output at inference: blend (soft, eq. 6), sample, argmax. Default blend.
     mode: blend
@@ -98,15 +100,15 @@ model:
       # The K experts: a mixture network type. causal_transformer (default): input Linear
       # 256 -> hidden_size, a causal encoder, Linear -> 151; mlp: a per-frame two-layer MLP.
       type: causal_transformer
-      # Default 128.
+      # Default 128. Range: 1..2^20.
       hidden_size: 128
-      # Default 2.
+      # Default 2. Range: 1..256.
       num_layers: 2
-      # Default 2.
+      # Default 2. Range: 1..2^20.
       num_heads: 2
-      # Default 512.
+      # Default 512. Range: 1..2^20.
       ff_size: 512
-      # Default 0.0.
+      # Default 0.0. Range: [0, 1).
       dropout: 0.0
       # Add a positional encoding (r already carries position). Default false.
       positional_encoding: false
@@ -114,15 +116,15 @@ model:
       # The gating network: a mixture network type (same choices), Linear -> K logits,
       # softmax per frame. Default causal_transformer.
       type: causal_transformer
-      # Default 128.
+      # Default 128. Range: 1..2^20.
       hidden_size: 128
-      # Default 2.
+      # Default 2. Range: 1..256.
       num_layers: 2
-      # Default 2.
+      # Default 2. Range: 1..2^20.
       num_heads: 2
-      # Default 512.
+      # Default 512. Range: 1..2^20.
       ff_size: 512
-      # Default 0.0.
+      # Default 0.0. Range: [0, 1).
       dropout: 0.0
       # Default false.
       positional_encoding: false

@@ -27,10 +27,10 @@ data:
   dev: ../shared/data/phoenix14t_sample/dev
   test: ../shared/data/phoenix14t_sample/test
   # Keep every k-th frame (frames 0, k, 2k, ...). Integer >= 1. Default: 1. PT's original run
-  # used 2; the MOMP paper does not say.
+  # used 2; the MOMP paper does not say. Range: 1..1000.
   skip_frames: 1
   # Train only: drop a sequence whose source tokens or (kept) frames exceed this. Integer >= 1.
-  # Default: 300 (PT). Dev and test are never filtered.
+  # Default: 300 (PT). Dev and test are never filtered. Range: 1..2^20.
   max_sent_length: 300
   # Optional vocabulary files, one token per line, specials first. Default: "" (unset), which
   # builds them from the train split: source <unk> <pad> <s> </s> + tokens, gloss <si> <unk>

@@ -21,9 +21,10 @@ data:
   train: data/synth_phoenix/train
   dev: data/synth_phoenix/dev
   test: data/synth_phoenix/test
-  # Keep every k-th frame. Default 1; PT's original run used 2.
+  # Keep every k-th frame. Default 1; PT's original run used 2. Range: 1..1000.
   skip_frames: 2
   # Drop training sequences with more source tokens or kept frames than this. Default 300.
+  # Range: 1..2^20.
   max_sent_length: 300
 
 model:
@@ -33,19 +34,20 @@ model:
   # augmentation). Default false.
   gaussian_noise: true
   # Noise scale in units of last epoch's per-feature prediction-error std. Default 5.
+  # Range: finite, >= 0.
   noise_rate: 5
   # An auxiliary head on r: none (default for progressive_transformer) or ctc.
   aux_head: none
   encoder:
     # Encoder stack type. Default transformer_encoder (the only choice for now).
     type: transformer_encoder
-    # Layers. Default 2.
+    # Layers. Default 2. Range: 1..256.
     num_layers: 2
-    # Attention heads; must divide hidden_size. Default 4.
+    # Attention heads; must divide hidden_size. Default 4. Range: 1..2^20.
     num_heads: 4
-    # Model width d. Default 512.
+    # Model width d. Default 512. Range: 1..2^20.
     hidden_size: 512
-    # Feed-forward width. Default 2048.
+    # Feed-forward width. Default 2048. Range: 1..2^20.
     ff_size: 2048
     # Residual and attention-weight dropout. Default 0.0, range [0, 1).
     dropout: 0.0
@@ -55,27 +57,27 @@ model:
     embeddings:
       # Must equal hidden_size (the embedding feeds the stack). Default hidden_size.
       embedding_dim: 512
-      # Dropout after embedding + positional encoding. Default 0.0.
+      # Dropout after embedding + positional encoding. Default 0.0. Range: [0, 1).
       dropout: 0.0
   decoder:
     # Decoder stack type. Default transformer_decoder (the only choice for now).
     type: transformer_decoder
-    # Layers. Default 2.
+    # Layers. Default 2. Range: 1..256.
     num_layers: 2
-    # Attention heads; must divide hidden_size. Default 4.
+    # Attention heads; must divide hidden_size. Default 4. Range: 1..2^20.
     num_heads: 4
-    # Model width; must equal the encoder's. Default 512.
+    # Model width; must equal the encoder's. Default 512. Range: 1..2^20.
     hidden_size: 512
-    # Feed-forward width. Default 2048.
+    # Feed-forward width. Default 2048. Range: 1..2^20.
     ff_size: 2048
-    # Residual and attention-weight dropout. Default 0.0.
+    # Residual and attention-weight dropout. Default 0.0. Range: [0, 1).
     dropout: 0.0
     # See encoder.pt_fixed_ff_dropout. Default false.
     pt_fixed_ff_dropout: true
     embeddings:
       # Must equal hidden_size. Default hidden_size.
       embedding_dim: 512
-      # Dropout after the frame embedding + positional encoding. Default 0.0.
+      # Dropout after the frame embedding + positional encoding. Default 0.0. Range: [0, 1).
       dropout: 0.0
   pose_head:
     # What turns r into frames. Choices: linear (PT's output layer, Linear(d -> 151) without
