@@ -76,6 +76,12 @@ struct BuiltModel {
 /// that the memory estimate fits the device's global memory: a ConfigError naming the model
 /// section, the size it would need and the device's, before anything is allocated. Without a
 /// device (describe) nothing is allocated.
+/// The memory estimate of a built (not yet allocated) model for sizes.batch x sizes.length; with
+/// a device, a ConfigError naming `model_section`, the size and the device's when it exceeds the
+/// device's global memory. build_model and build_translator call it before they allocate.
+MemoryEstimate check_device_memory(const ConfigNode& model_section, const Layer& model,
+                                   const ParamGroups& groups, const ModelSizes& sizes, const Device* device);
+
 BuiltModel build_model(const ConfigNode& model_section, const ModelSizes& sizes, Device* device = nullptr,
                        uint64_t seed = 1);
 

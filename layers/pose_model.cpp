@@ -102,6 +102,17 @@ const LayerRegistrar<Model> register_pose_model = register_preset(
 
 }  // namespace
 
+MemoryEstimate check_device_memory(const ConfigNode& model_section, const Layer& model,
+                                   const ParamGroups& groups, const ModelSizes& sizes, const Device* device) {
+  const MemoryEstimate memory = estimate_memory(model, groups, sizes.batch, sizes.length);
+  if (device && memory.total() > (double)device->info().global_mem_bytes)
+    model_section.fail(
+        "", "the model needs about " + memory.describe() + " of device memory, more than the " +
+                format_bytes((double)device->info().global_mem_bytes) + " of " + device->info().name +
+                "; make it smaller (or lower training.batch_size, data.max_sent_length)");
+  return memory;
+}
+
 BuiltModel build_model(const ConfigNode& model_section, const ModelSizes& sizes, Device* device,
                        uint64_t seed) {
   MOMP_CHECK(sizes.frame_size > 0, "build_model: the frame size is not set");
@@ -114,16 +125,8 @@ BuiltModel build_model(const ConfigNode& model_section, const ModelSizes& sizes,
   build.gloss_vocab = sizes.gloss_vocab;
   build.frame_size = sizes.frame_size;
   built.model = build_layer_as<Model>(model_section, {}, build, "");
-  built.memory = estimate_memory(*built.model, *built.groups, sizes.batch, sizes.length);
-  if (device) {
-    const DeviceInfo& info = device->info();
-    if (built.memory.total() > (double)info.global_mem_bytes)
-      model_section.fail("", "the model needs about " + built.memory.describe() +
-                                 " of device memory, more than the " +
-                                 format_bytes((double)info.global_mem_bytes) + " of " + info.name +
-                                 "; make it smaller (or lower training.batch_size, data.max_sent_length)");
-    built.groups->finalize(*device, seed);
-  }
+  built.memory = check_device_memory(model_section, *built.model, *built.groups, sizes, device);
+  if (device) built.groups->finalize(*device, seed);
   return built;
 }
 

@@ -1,12 +1,14 @@
-// `momp describe CONFIG`: the model's module tree with parameter counts per module and in
-// total. Reads the data: section only for the vocabulary sizes (train's skeleton values are
-// counted for the length filter, not parsed; nothing when both vocabulary files are set) and
-// model:, then the memory estimate (docs/training.md, Memory estimate) beside the device's memory.
+// `momp describe CONFIG`: the model's module tree (a pose model's or the back-translation
+// evaluator's) with parameter counts per module and in total. Reads the data: section only for the vocabulary
+// sizes (train's skeleton values are counted for the length filter, not parsed; nothing when both vocabulary
+// files are set) and model:, then the memory estimate (docs/training.md, Memory estimate) beside the
+// device's memory.
 #include <cstdio>
 
 #include "experiments/data/corpus.hpp"
 #include "experiments/app/command.hpp"
 #include "experiments/data/run_vocabularies.hpp"
+#include "experiments/eval/back_translation.hpp"
 #include "layers/model.hpp"
 
 namespace momp {
@@ -26,18 +28,35 @@ std::function<int()> setup_describe(CLI::App& sub) {
     // longest a training sequence can be; the trainer uses the longest it loaded).
     const size_t batch = root.child("training").get_size("batch_size", 32, 1, 65536);
     const size_t length = (size_t)data.max_sent_length;
-    BuiltModel built = build_model(root.section("model"),
-                                   {vocabs.source.size(), vocabs.gloss.size(), kFrameValues, batch, length});
-    std::printf("config: %s\nvocabularies: source %zu, gloss %zu (%s)\n\n", config->c_str(),
-                vocabs.source.size(), vocabs.gloss.size(), vocabs.origin.c_str());
+    // A back-translation evaluator reads poses and writes the source vocabulary's text.
+    const ConfigNode model = root.section("model");
+    const bool translator = is_translator(model);
+    std::unique_ptr<ParamGroups> groups;
+    std::unique_ptr<Layer> tree;
+    MemoryEstimate memory;
+    if (translator) {
+      ModelSizes sizes = translator_sizes(vocabs);
+      sizes.batch = batch;
+      sizes.length = length;
+      BuiltTranslator b = build_translator(model, sizes);
+      groups = std::move(b.groups), tree = std::move(b.model), memory = b.memory;
+    } else {
+      BuiltModel b =
+          build_model(model, {vocabs.source.size(), vocabs.gloss.size(), kFrameValues, batch, length});
+      groups = std::move(b.groups), tree = std::move(b.model), memory = b.memory;
+    }
+    std::printf("config: %s\nvocabularies: %s %zu, gloss %zu (%s)\n\n", config->c_str(),
+                translator ? "text (written)" : "source", vocabs.source.size(), vocabs.gloss.size(),
+                vocabs.origin.c_str());
     std::printf("%-48s %12s  %s\n", "module (type)", "parameters", "options");
-    std::printf("%s", describe_tree(*built.model).c_str());
+    std::printf("%s", describe_tree(*tree).c_str());
     std::printf("parameter groups:");
-    for (const auto& g : built.groups->all()) std::printf(" %s %zu", g->name().c_str(), g->count());
+    for (const auto& g : groups->all())
+      std::printf(" %s %zu%s", g->name().c_str(), g->count(), g->trainable() ? "" : " (buffers)");
     std::printf("\n");
     const DeviceInfo& info = cli_device()->info();
-    const bool fits = built.memory.total() <= (double)info.global_mem_bytes;
-    std::printf("device memory: about %s; the device has %s (%s)\n", built.memory.describe().c_str(),
+    const bool fits = memory.total() <= (double)info.global_mem_bytes;
+    std::printf("device memory: about %s; the device has %s (%s)\n", memory.describe().c_str(),
                 format_bytes((double)info.global_mem_bytes).c_str(),
                 fits ? "fits" : "does not fit: train and test refuse it");
     return 0;

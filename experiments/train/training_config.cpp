@@ -112,8 +112,9 @@ TrainingConfig TrainingConfig::from_node(const ConfigNode& t) {
   c.validation_sentences =
       t.get_size("validation_sentences", c.validation_sentences, 0);  // 0: the whole dev split
   c.eval_metric = t.get<std::string>("eval_metric", c.eval_metric);
-  if (c.eval_metric != "dtw")
-    t.fail("eval_metric", "expected dtw (the only metric so far), got '" + c.eval_metric + "'");
+  if (c.eval_metric != "dtw" && c.eval_metric != "bleu4")
+    t.fail("eval_metric", "expected dtw (pose models) or bleu4 (the back-translation evaluator), got '" +
+                              c.eval_metric + "'");
   c.logging_freq = (uint64_t)t.get_integer("logging_freq", (long long)c.logging_freq, 1, kMaxSteps);
   c.diagnose_gradients = t.get<bool>("diagnose_gradients", c.diagnose_gradients);
 

@@ -17,6 +17,7 @@
 #include "experiments/train/stage.hpp"
 #include "experiments/train/training_config.hpp"
 #include "layers/model.hpp"
+#include "layers/sign_translator.hpp"
 
 namespace momp::fuzz {
 namespace {
@@ -77,7 +78,13 @@ std::string config(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
   return guarded("fuzz.yaml", [&] {
     ConfigNode root = ConfigNode::load_string(text, "fuzz.yaml");
-    if (root.has("model")) build_model(root.section("model"), {11, 7, 151, 4, 20});
+    if (root.has("model")) {
+      const ConfigNode model = root.section("model");
+      if (is_translator(model))
+        build_translator(model, {11, 7, 150, 4, 20});
+      else
+        build_model(model, {11, 7, 151, 4, 20});
+    }
     if (root.has("data")) DataConfig::from_config(root);
     if (root.has("training")) {
       const TrainingConfig t = TrainingConfig::from_config(root);

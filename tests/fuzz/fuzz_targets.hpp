@@ -12,7 +12,8 @@
 namespace momp::fuzz {
 
 /// A YAML experiment config: the reader's own checks, then every section a command reads
-/// (model: built without a device, data:, training: with its stage, synth:).
+/// (model: a pose model or the back-translation evaluator, built without a device; data:,
+/// training: with its stage, synth:).
 std::string config(const uint8_t* data, size_t size);
 /// The PT files of one split: byte 0 picks the options (skip_frames, src, gloss clean-up),
 /// the rest is split at NUL bytes into .text, .gloss, .files, .skels and .prims.
