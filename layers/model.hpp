@@ -71,6 +71,10 @@ struct BuiltModel {
   MemoryEstimate memory;  ///< what the model needs on the device (docs/training.md, Memory estimate)
 };
 
+/// The LayerBuild a model's root is built with: every group in `groups`, declarations into
+/// "main" first, the data's sizes.
+LayerBuild root_build(ParamGroups& groups, const ModelSizes& sizes);
+
 /// Builds the model of a `model:` section. With a device the parameter groups are allocated and
 /// initialised (group i from seed + i, in the order the layers created them), after checking
 /// that the memory estimate fits the device's global memory: a ConfigError naming the model

@@ -102,6 +102,16 @@ const LayerRegistrar<Model> register_pose_model = register_preset(
 
 }  // namespace
 
+LayerBuild root_build(ParamGroups& groups, const ModelSizes& sizes) {
+  LayerBuild build;
+  build.groups = &groups;
+  build.group = &groups.get("main");
+  build.src_vocab = sizes.src_vocab;
+  build.gloss_vocab = sizes.gloss_vocab;
+  build.frame_size = sizes.frame_size;
+  return build;
+}
+
 MemoryEstimate check_device_memory(const ConfigNode& model_section, const Layer& model,
                                    const ParamGroups& groups, const ModelSizes& sizes, const Device* device) {
   const MemoryEstimate memory = estimate_memory(model, groups, sizes.batch, sizes.length);
@@ -118,12 +128,7 @@ BuiltModel build_model(const ConfigNode& model_section, const ModelSizes& sizes,
   MOMP_CHECK(sizes.frame_size > 0, "build_model: the frame size is not set");
   BuiltModel built;
   built.groups = std::make_unique<ParamGroups>();
-  LayerBuild build;
-  build.groups = built.groups.get();
-  build.group = &built.groups->get("main");
-  build.src_vocab = sizes.src_vocab;
-  build.gloss_vocab = sizes.gloss_vocab;
-  build.frame_size = sizes.frame_size;
+  LayerBuild build = root_build(*built.groups, sizes);
   built.model = build_layer_as<Model>(model_section, {}, build, "");
   built.memory = check_device_memory(model_section, *built.model, *built.groups, sizes, device);
   if (device) built.groups->finalize(*device, seed);
