@@ -23,8 +23,9 @@ data:
   test: data/synth_phoenix/test
   # Every k-th frame is read. Produced poses at skip_frames s are read at every (k / s)-th frame,
   # so k must be a multiple of each pose config's skip_frames (2 serves 1 and 2). Default 1.
+  # Range: 1..1000.
   skip_frames: 2
-  # Drop training sequences with more tokens or kept frames than this. Default 300.
+  # Drop training sequences with more tokens or kept frames than this. Default 300. Range: 1..2^20.
   max_sent_length: 300
 
 model:
@@ -57,6 +58,7 @@ training:
   # decay 1e-3, batch 32, plateau on dev BLEU-4 (patience 8, factor 0.7), validation every 100.
   stage: {type: joint}
   # Terms: ctc (gloss recognition) and translation (text), SLT's weights 1 and 1.
+  # Range: each finite, >= 0.
   loss_weights: {ctc: 1, translation: 1}
   optimizer: adam
   learning_rate: 0.001
@@ -71,7 +73,7 @@ training:
   batch_size: 32
   random_seed: 42
   validation_freq: 1000
-  # The first n dev sentences each validation decodes (0: all 519).
+  # The first n dev sentences each validation decodes (0: all 519). Range: 0..2^20.
   validation_sentences: 0
   # Model selection by dev BLEU-4 (higher is better): the only metric for a translator.
   eval_metric: bleu4
@@ -82,12 +84,13 @@ training:
 
 testing:
   # Text decoding: beam_size 1 is greedy (the tables' default); above 1, SLT's beam search with
-  # length penalty ((5 + len) / 6)^alpha (alpha -1: none). Defaults 1 and -1.
+  # length penalty ((5 + len) / 6)^alpha (alpha -1: none). Defaults 1 and -1. Ranges: beam_size
+  # 1..64, alpha [-1, 10].
   beam_size: 1
   alpha: -1
-  # At most this many words per sentence (SLT's hard cap). Default 30.
+  # At most this many words per sentence (SLT's hard cap). Default 30. Range: 1..400.
   max_output_length: 30
-  # CTC gloss decoding: 1 is the best path, above 1 prefix beam search. Default 1.
+  # CTC gloss decoding: 1 is the best path, above 1 prefix beam search. Default 1. Range: 1..64.
   gloss_beam: 1
-  # Sequences per decoding batch. Default 32.
+  # Sequences per decoding batch. Default 32. Range: 1..4096.
   batch_size: 32

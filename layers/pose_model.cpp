@@ -112,6 +112,17 @@ LayerBuild root_build(ParamGroups& groups, const ModelSizes& sizes) {
   return build;
 }
 
+MemoryEstimate check_device_memory(const ConfigNode& model_section, const Layer& model,
+                                   const ParamGroups& groups, const ModelSizes& sizes, const Device* device) {
+  const MemoryEstimate memory = estimate_memory(model, groups, sizes.batch, sizes.length);
+  if (device && memory.total() > (double)device->info().global_mem_bytes)
+    model_section.fail(
+        "", "the model needs about " + memory.describe() + " of device memory, more than the " +
+                format_bytes((double)device->info().global_mem_bytes) + " of " + device->info().name +
+                "; make it smaller (or lower training.batch_size, data.max_sent_length)");
+  return memory;
+}
+
 BuiltModel build_model(const ConfigNode& model_section, const ModelSizes& sizes, Device* device,
                        uint64_t seed) {
   MOMP_CHECK(sizes.frame_size > 0, "build_model: the frame size is not set");
@@ -119,6 +130,7 @@ BuiltModel build_model(const ConfigNode& model_section, const ModelSizes& sizes,
   built.groups = std::make_unique<ParamGroups>();
   LayerBuild build = root_build(*built.groups, sizes);
   built.model = build_layer_as<Model>(model_section, {}, build, "");
+  built.memory = check_device_memory(model_section, *built.model, *built.groups, sizes, device);
   if (device) built.groups->finalize(*device, seed);
   return built;
 }

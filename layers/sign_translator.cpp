@@ -10,9 +10,7 @@ SignTranslator::Options SignTranslator::Options::from_yaml(const ConfigNode& nod
   node.check_keys({"type", "encoder", "decoder", "recognition_head", "label_smoothing"});
   Options o;
   o.model = node;
-  o.label_smoothing = node.get<float>("label_smoothing", 0.0f);
-  if (!(o.label_smoothing >= 0.0f && o.label_smoothing < 1.0f))
-    node.fail("label_smoothing", "must be in [0, 1)");
+  o.label_smoothing = node.get_dropout("label_smoothing", 0.0f);  // a rate in [0, 1), as dropout
   return o;
 }
 
@@ -118,6 +116,7 @@ BuiltTranslator build_translator(const ConfigNode& model_section, const ModelSiz
   built.groups = std::make_unique<ParamGroups>();
   LayerBuild build = root_build(*built.groups, sizes);
   built.model = build_layer_as<SignTranslator>(model_section, {}, build, "");
+  built.memory = check_device_memory(model_section, *built.model, *built.groups, sizes, device);
   if (device) built.groups->finalize(*device, seed);
   return built;
 }

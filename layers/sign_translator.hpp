@@ -80,6 +80,7 @@ bool is_translator(const ConfigNode& model_section);
 struct BuiltTranslator {
   std::unique_ptr<ParamGroups> groups;
   std::unique_ptr<SignTranslator> model;
+  MemoryEstimate memory;  ///< as BuiltModel's: refused before allocation when it exceeds the device
 };
 
 /// Builds the translator of a `model:` section, as build_model builds a pose model: sizes.src_vocab

@@ -89,7 +89,7 @@ int run_test(const TestArgs& a) {
   const ConfigNode testing = root.child("testing");
   testing.check_keys({"bt_model", "bt_bleu4_floor"});
   const std::string bt_dir = testing.get<std::string>("bt_model", "");
-  const double bt_floor = testing.get<double>("bt_bleu4_floor", 10.0);
+  const double bt_floor = testing.get_weight("bt_bleu4_floor", 10.0);  // > 100 refuses every model
   Device& device = *cli_device();
   TrainedModel m = load_trained_model(device, root, a.ckpt);
   std::unique_ptr<TrainedTranslator> bt;

@@ -30,6 +30,12 @@ struct Split {
   std::string name;    ///< train, dev or test
   std::string prefix;  ///< path prefix without extension
   std::vector<Sequence> sequences;
+  /// Frames of the longest sequence (0 for an empty split).
+  size_t max_frames() const {
+    size_t n = 0;
+    for (const Sequence& q : sequences) n = q.frames > n ? q.frames : n;
+    return n;
+  }
 };
 
 }  // namespace momp

@@ -72,18 +72,11 @@ TextDecodeOptions TextDecodeOptions::from_yaml(const ConfigNode& testing,
   keys.insert(keys.end(), extra.begin(), extra.end());
   testing.check_keys(keys);
   TextDecodeOptions o;
-  o.beam_size = testing.get<unsigned long>("beam_size", o.beam_size);
-  o.alpha = testing.get<double>("alpha", o.alpha);
-  o.max_output_length = testing.get<unsigned long>("max_output_length", o.max_output_length);
-  o.gloss_beam = testing.get<unsigned long>("gloss_beam", o.gloss_beam);
-  o.batch_size = testing.get<unsigned long>("batch_size", o.batch_size);
-  if (o.beam_size < 1 || o.beam_size > 64) testing.fail("beam_size", "must be in 1..64");
-  if (!(o.alpha >= -1.0 && o.alpha <= 10.0))
-    testing.fail("alpha", "must be in [-1, 10] (-1: no length penalty)");
-  if (o.max_output_length < 1 || o.max_output_length > 400)
-    testing.fail("max_output_length", "must be in 1..400");
-  if (o.gloss_beam < 1 || o.gloss_beam > 64) testing.fail("gloss_beam", "must be in 1..64");
-  if (o.batch_size < 1 || o.batch_size > 4096) testing.fail("batch_size", "must be in 1..4096");
+  o.beam_size = testing.get_size("beam_size", o.beam_size, 1, 64);
+  o.alpha = testing.get_number("alpha", o.alpha, -1.0, 10.0);  // -1: no length penalty
+  o.max_output_length = testing.get_size("max_output_length", o.max_output_length, 1, 400);
+  o.gloss_beam = testing.get_size("gloss_beam", o.gloss_beam, 1, 64);
+  o.batch_size = testing.get_size("batch_size", o.batch_size, 1, 4096);
   return o;
 }
 
@@ -337,7 +330,7 @@ TrainedTranslator load_trained_translator(Device& device, const std::string& run
   m.vocabs.source = Vocabulary::load(file("src_vocab.txt"), Vocabulary::Kind::source);
   m.vocabs.gloss = Vocabulary::load(file("gloss_vocab.txt"), Vocabulary::Kind::gloss);
   m.vocabs.origin = "the run directory " + run_dir;
-  m.skip_frames = root.section("data").get<unsigned long>("skip_frames", 1);
+  m.skip_frames = root.section("data").get_size("skip_frames", 1, 1, 1000);
   const ConfigNode testing = root.child("testing");
   m.decode = TextDecodeOptions::from_yaml(testing);
   m.built = build_translator(model, translator_sizes(m.vocabs), &device);

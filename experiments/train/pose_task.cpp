@@ -28,8 +28,11 @@ class PoseTask : public TrainTask {
     start_frame_ = mean_start_frame(train_);
     const ConfigNode model = root.section("model");
     noise_on_ = model.get<bool>("gaussian_noise", false);
-    built_ = build_model(model, {vocabs_.source.size(), vocabs_.gloss.size(), kFrameValues}, &device,
-                         cfg.random_seed);
+    // Refused here, before any device allocation, when the memory estimate exceeds the device's.
+    built_ = build_model(
+        model,
+        {vocabs_.source.size(), vocabs_.gloss.size(), kFrameValues, cfg.batch_size, train_.max_frames()},
+        &device, cfg.random_seed);
     noise_acc_ = Tensor::zeros(device, {(size_t)kFrameValues});
     noise_stds_ = Tensor::zeros(device, {(size_t)kFrameValues});
   }
@@ -54,8 +57,7 @@ class PoseTask : public TrainTask {
     frame.precision(9);
     for (size_t i = 0; i < start_frame_.size(); ++i) frame << (i ? " " : "") << start_frame_[i];
     dir.write_file("start_frame.txt", frame.str() + "\n");
-    size_t max_frames = 0;
-    for (const Sequence& q : train_.sequences) max_frames = std::max(max_frames, q.frames);
+    const size_t max_frames = train_.max_frames();
     nlohmann::json stats = {
         {"train_sequences", train_.sequences.size()}, {"max_train_frames", max_frames}, {"src", data_.src}};
     dir.write_file("data_stats.json", stats.dump(2) + "\n");

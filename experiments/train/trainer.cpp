@@ -244,12 +244,20 @@ Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& opt
   s.task = make_train_task(device, root, s.cfg, s.data);
   ParamGroups& groups = s.task->groups();
   std::vector<std::string> group_names;
-  for (const auto& g : groups.all()) group_names.push_back(g->name());
+  std::string groups_text;
+  for (const auto& g : groups.all()) {
+    group_names.push_back(g->name());
+    groups_text += (groups_text.empty() ? "" : ", ") + g->name();
+  }
+  const ConfigNode training = root.section("training");
   if (!groups.find(s.cfg.stop_group))
-    throw ConfigError("training.stop_group: the model has no parameter group '" + s.cfg.stop_group + "'");
+    training.fail("stop_group", "the model has no parameter group '" + s.cfg.stop_group +
+                                    "' (its groups: " + groups_text + ")");
   for (const auto& kv : s.cfg.group_learning_rates)
     if (!groups.find(kv.first))
-      throw ConfigError("training.group_learning_rates: the model has no parameter group '" + kv.first + "'");
+      training.child("group_learning_rates")
+          .fail(kv.first,
+                "the model has no parameter group '" + kv.first + "' (its groups: " + groups_text + ")");
 
   s.adam = std::make_unique<Adam>(device, groups.pointers(), s.cfg.adam);
   for (const auto& name : group_names) s.adam->set_lr(name, s.cfg.learning_rate_of(name));

@@ -36,7 +36,10 @@ class TranslatorTask : public TrainTask {
       dev_text_.push_back(vocabs_.source.encode(q.text));
       if (glosses_) dev_gloss_.push_back(vocabs_.gloss.encode(q.gloss));
     }
-    built_ = build_translator(root.section("model"), translator_sizes(vocabs_), &device, cfg.random_seed);
+    ModelSizes sizes = translator_sizes(vocabs_);
+    sizes.batch = cfg.batch_size;
+    sizes.length = train_.max_frames();
+    built_ = build_translator(root.section("model"), sizes, &device, cfg.random_seed);
   }
 
   ParamGroups& groups() override { return *built_.groups; }
@@ -56,8 +59,7 @@ class TranslatorTask : public TrainTask {
   void write_run_files(RunDir& dir) const override {
     vocabs_.source.save(dir.file("src_vocab.txt"));
     vocabs_.gloss.save(dir.file("gloss_vocab.txt"));
-    size_t max_frames = 0;
-    for (const Sequence& q : train_.sequences) max_frames = std::max(max_frames, q.frames);
+    const size_t max_frames = train_.max_frames();
     nlohmann::json stats = {{"train_sequences", train_.sequences.size()},
                             {"max_train_frames", max_frames},
                             {"src", "skels"},
