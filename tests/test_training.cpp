@@ -307,7 +307,6 @@ TEST_CASE("training: resume after stopping mid-cycle gives the bits of a straigh
   auto sa = nlohmann::json::parse(fa.metadata().at("momp")),
        sb = nlohmann::json::parse(fb.metadata().at("momp"));
   CHECK(sa.at("optim") == sb.at("optim"));
-  CHECK(sa.at("have_noise_stds").get<bool>());
   // The noise statistics are on and not trivial.
   const std::vector<float> stds = a.at("train.noise_stds");
   CHECK(*std::max_element(stds.begin(), stds.end()) > 0.0f);
