@@ -83,23 +83,20 @@ const std::string& trained_translator() {
   return dir;
 }
 
-std::vector<const Sequence*> pointers(const Split& split) {
-  std::vector<const Sequence*> out;
-  for (const Sequence& q : split.sequences) out.push_back(&q);
-  return out;
-}
-
 }  // namespace
 
 TEST_CASE("back-translation: outputs and loss terms have the documented shapes and values", "[bt]") {
   Device& d = test_device();
   const size_t V = 11, G = 7;
   BuiltTranslator bt = build_translator(model_node(kTranslator), {V, G, (size_t)kJointValues}, &d, 3);
-  Vocabulary text = Vocabulary::build(Vocabulary::Kind::source, {"a b c d e f g"});
+  RunVocabularies vocabs;
+  vocabs.source = Vocabulary::build(Vocabulary::Kind::source, {"a b c d e f g"});
+  vocabs.gloss = Vocabulary::build(Vocabulary::Kind::gloss, {"A B C D"});
+  const Vocabulary& text = vocabs.source;
   REQUIRE(text.size() == V);
   Sequence q1 = sequence(9, 0.1f), q2 = sequence(5, -0.2f);
   const std::vector<int32_t> t1 = text.encode("a b c"), t2 = text.encode("d"), g1 = {3, 4}, g2 = {5};
-  TranslatorBatch b = upload_translator_batch(d, {{&q1, &t1, &g1}, {&q2, &t2, &g2}}, 1, text);
+  TranslatorBatch b = upload_translator_batch(d, {{&q1, &t1, &g1}, {&q2, &t2, &g2}}, 1, vocabs);
   Tape tape(d);
   tape.set_training(false);
   Outputs out = bt.model->forward(tape, b);
@@ -126,7 +123,7 @@ TEST_CASE("back-translation: outputs and loss terms have the documented shapes a
   // Without gloss data there is no recognition head, and no ctc term.
   BuiltTranslator plain = build_translator(model_node(kTranslator), {V, 0, (size_t)kJointValues}, &d, 3);
   CHECK_FALSE(plain.model->has_recognition());
-  TranslatorBatch nb = upload_translator_batch(d, {{&q1, &t1}, {&q2, &t2}}, 1, text);
+  TranslatorBatch nb = upload_translator_batch(d, {{&q1, &t1}, {&q2, &t2}}, 1, vocabs);
   Outputs o2 = plain.model->forward(tape, nb);
   CHECK_FALSE(o2.has("ctc_logits"));
   CHECK(plain.model->losses(tape, o2, nb).size() == 1);
@@ -135,10 +132,12 @@ TEST_CASE("back-translation: outputs and loss terms have the documented shapes a
 TEST_CASE("back-translation: batches shift the text by one, drop the counter and step through frames",
           "[bt]") {
   Device& d = test_device();
-  Vocabulary text = Vocabulary::build(Vocabulary::Kind::source, {"x y z"});
+  RunVocabularies vocabs;
+  vocabs.source = Vocabulary::build(Vocabulary::Kind::source, {"x y z"});
+  const Vocabulary& text = vocabs.source;
   Sequence q = sequence(7, 0.5f);
   const std::vector<int32_t> ids = text.encode("y z");  // y z </s>
-  TranslatorBatch b = upload_translator_batch(d, {{&q, &ids}}, 3, text);
+  TranslatorBatch b = upload_translator_batch(d, {{&q, &ids}}, 3, vocabs);
   CHECK(b.frames.shape() == Shape{1, 3, (size_t)kJointValues});  // frames 0, 3, 6
   CHECK(b.frame_lengths.to_host_i32() == std::vector<int32_t>{3});
   const std::vector<float> f = b.frames.to_host();
@@ -157,7 +156,7 @@ TEST_CASE("back-translation: the trainer teaches the evaluator to read a tiny co
   const Split train = DataConfig::from_config(root).load("train");
   std::vector<std::string> text, gloss;
   for (const Sequence& q : train.sequences) text.push_back(q.text), gloss.push_back(q.gloss);
-  const Readings r = bt.read(d, pointers(train), 1);
+  const Readings r = bt.read(d, sequence_pointers(train.sequences), 1);
   const BackTranslationScores s = score_readings(r, text, gloss);
   INFO("train readings: " << s.line() << "\nfirst: '" << r.text[0] << "' for '" << text[0] << "'");
   CHECK(s.bleu[3] > 60.0);
@@ -165,17 +164,19 @@ TEST_CASE("back-translation: the trainer teaches the evaluator to read a tiny co
   CHECK(s.wer < 40.0);
   // An untrained evaluator reads nothing of it: the score comes from training.
   BuiltTranslator fresh = build_translator(model_node(kTranslator), translator_sizes(bt.vocabs), &d, 5);
-  const BackTranslationScores f =
-      score_readings(read_back(d, *fresh.model, bt.vocabs, pointers(train), 1, bt.decode), text, gloss);
+  const BackTranslationScores f = score_readings(
+      read_back(d, *fresh.model, bt.vocabs, sequence_pointers(train.sequences), 1, bt.decode), text, gloss);
   CHECK(f.bleu[3] < 5.0);
 
   // Beam search (width 3, length penalty alpha 1) reads it as well; greedy reads the same twice.
   TextDecodeOptions beam3 = bt.decode;
   beam3.beam_size = 3;
   beam3.alpha = 1.0;
-  const Readings wide = read_back(d, *bt.built.model, bt.vocabs, pointers(train), 1, beam3);
+  const Readings wide =
+      read_back(d, *bt.built.model, bt.vocabs, sequence_pointers(train.sequences), 1, beam3);
   CHECK(score_readings(wide, text, gloss).bleu[3] > 50.0);
-  CHECK(read_back(d, *bt.built.model, bt.vocabs, pointers(train), 1, bt.decode).text == r.text);
+  CHECK(read_back(d, *bt.built.model, bt.vocabs, sequence_pointers(train.sequences), 1, bt.decode).text ==
+        r.text);
 }
 
 TEST_CASE("back-translation: its BLEU and ROUGE-L are momp score's on the same lines", "[bt][slow]") {
@@ -183,7 +184,7 @@ TEST_CASE("back-translation: its BLEU and ROUGE-L are momp score's on the same l
   TrainedTranslator bt = load_trained_translator(d, trained_translator());
   const ConfigNode root = translator_config(trained_translator(), "  max_steps: 1\n");
   const Split dev = DataConfig::from_config(root).load("dev");
-  const Readings r = bt.read(d, pointers(dev), 1);
+  const Readings r = bt.read(d, sequence_pointers(dev.sequences), 1);
   TempDir tmp("bt-score");
   std::ofstream hyp(tmp / "hyp.txt"), ref(tmp / "ref.txt");
   std::vector<std::string> text, gloss;

@@ -17,7 +17,6 @@
 #include <vector>
 
 #include "core/atomic_output.hpp"
-#include "core/basic_ops.hpp"
 #include "core/config.hpp"
 #include "core/device.hpp"
 #include "experiments/app/command.hpp"
@@ -39,37 +38,6 @@ struct ProduceArgs {
   bool force = false;
   size_t max_frames = 300;
   size_t strip_every = 0;
-};
-
-/// The greedy loop's model with every step's "alpha" ([B, 1, K], when the model has one) copied
-/// on the device into row t of a [B, max_steps, K] tensor: the blending coefficients of each
-/// produced frame, read once after the decode.
-class AlphaRecorder : public StepModel {
- public:
-  explicit AlphaRecorder(std::unique_ptr<StepModel> inner) : inner_(std::move(inner)) {}
-  size_t frame_size() const override { return inner_->frame_size(); }
-  void begin(Tape& tape, const ModelBatch& batch, size_t max_steps) override {
-    inner_->begin(tape, batch, max_steps);
-    max_steps_ = max_steps;
-    alpha_ = Tensor();
-  }
-  Var step(Tape& tape, const Var& frame, size_t t) override {
-    Var out = inner_->step(tape, frame, t);
-    if (inner_->last().has("alpha")) {
-      const Tensor& a = inner_->last().get("alpha").value();
-      if (!alpha_.defined()) alpha_ = Tensor::zeros(tape.device(), {a.dim(0), max_steps_, a.dim(2)});
-      slice_backward(a, 1, t, alpha_);
-    }
-    return out;
-  }
-  const Outputs& last() const override { return inner_->last(); }
-  void end() override { inner_->end(); }
-  const Tensor& alpha() const { return alpha_; }
-
- private:
-  std::unique_ptr<StepModel> inner_;
-  size_t max_steps_ = 0;
-  Tensor alpha_;
 };
 
 double seconds_since(Clock::time_point t0) {
@@ -120,7 +88,8 @@ int run_produce(const ProduceArgs& a) {
   g.timing = Timing::free;
   g.max_output_length = a.max_frames;
   g.stop_threshold = free_running_threshold(std::max<size_t>(m.max_train_frames, 1));
-  AlphaRecorder step(m.built.model->step_model(m.built.model->default_run()));
+  const std::unique_ptr<StepModel> inner = m.built.model->step_model(m.built.model->default_run());
+  AlphaRecorder step(*inner);
   const GreedyResult r = greedy_decode(step, batch, g, bos);
   const size_t F = m.built.model->frame_size(), rows = r.frames.dim(1);
   const std::vector<float> all = r.frames.to_host();

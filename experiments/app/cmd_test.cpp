@@ -43,19 +43,10 @@ struct TestArgs {
 constexpr int kExitAboveRatio = 3;
 constexpr int kExitBelowCeilingFloor = 4;
 
-std::vector<const Sequence*> pointers(const std::vector<Sequence>& seqs) {
-  std::vector<const Sequence*> out;
-  for (const Sequence& q : seqs) out.push_back(&q);
-  return out;
-}
-
 /// What the evaluator reads from `seqs` (at skip_frames `skip`), scored against `split`.
-BackTranslationScores back_translate(Device& device, TrainedTranslator& bt,
-                                     const std::vector<const Sequence*>& seqs, const Split& split,
-                                     size_t skip) {
-  std::vector<std::string> text, gloss;
-  for (const Sequence& q : split.sequences) text.push_back(q.text), gloss.push_back(q.gloss);
-  return score_readings(bt.read(device, seqs, skip), text, gloss);
+BackTranslationScores back_translate(Device& device, TrainedTranslator& bt, const std::vector<Sequence>& seqs,
+                                     const Split& split, size_t skip) {
+  return score_against(bt.read(device, sequence_pointers(seqs), skip), split);
 }
 
 /// `momp test` of a back-translation config: its scores on the ground-truth dev and test poses.
@@ -70,8 +61,7 @@ int run_test_translator(const TestArgs& a, const ConfigNode& root) {
   std::printf("checkpoint %s\n", bt.checkpoint.c_str());
   for (const char* split_name : {"dev", "test"}) {
     const Split split = data.load(split_name);
-    const BackTranslationScores s =
-        back_translate(device, bt, pointers(split.sequences), split, std::max<size_t>(data.skip_frames, 1));
+    const BackTranslationScores s = back_translate(device, bt, split.sequences, split, data.skip_frames);
     out[split_name] = s.to_json();
     std::printf("%-5s ground truth  %s\n", split_name, s.line().c_str());
   }
@@ -117,7 +107,7 @@ int run_test(const TestArgs& a) {
     std::printf("back-translation evaluator %s (BLEU x 100 against the source sentences)\n",
                 bt->checkpoint.c_str());
   }
-  const size_t skip = std::max<size_t>(data.skip_frames, 1);
+  const size_t skip = data.skip_frames;
   std::printf("%-6s %-7s %10s %10s %8s %9s\n", "split", "timing", "DTW-MJE", "mean-pose", "ratio", "seconds");
   for (const char* split_name : {"dev", "test"}) {
     const Split split = data.load(split_name);
@@ -126,8 +116,7 @@ int run_test(const TestArgs& a) {
     out[split_name]["mean_pose_dtw"] = baseline;
     out[split_name]["sequences"] = split.sequences.size();
     if (bt) {
-      const BackTranslationScores ceiling =
-          back_translate(device, *bt, pointers(split.sequences), split, skip);
+      const BackTranslationScores ceiling = back_translate(device, *bt, split.sequences, split, skip);
       out[split_name]["bt_ground_truth"] = ceiling.to_json();
       std::printf("%-6s %-7s %s\n", split_name, "ground truth (ceiling)", ceiling.line().c_str());
     }
@@ -143,7 +132,7 @@ int run_test(const TestArgs& a) {
       std::printf("%-6s %-7s %10.4f %10.4f %8.3f %9.2f\n", split_name, timing_name(timing), r.dtw, baseline,
                   r.dtw / baseline, r.seconds);
       if (bt) {
-        const BackTranslationScores s = back_translate(device, *bt, pointers(r.outputs), split, skip);
+        const BackTranslationScores s = back_translate(device, *bt, r.outputs, split, skip);
         out[split_name][timing_name(timing)]["bt"] = s.to_json();
         std::printf("%-6s %-7s %s\n", split_name, timing_name(timing), s.line().c_str());
       }
@@ -157,8 +146,7 @@ int run_test(const TestArgs& a) {
     eo.eval.batch_size = a.batch_size;
     if (bt)  // the deactivation study's BLEU-4 (the paper: about 0.83 lost per expert)
       eo.scorer = [&](const std::vector<Sequence>& produced) {
-        const BackTranslationScores sc =
-            back_translate(device, *bt, pointers(produced), *experts_split, skip);
+        const BackTranslationScores sc = back_translate(device, *bt, produced, *experts_split, skip);
         return std::map<std::string, double>{{"bleu4", sc.bleu[3]}, {"rouge_l", sc.rouge_l}};
       };
     const ExpertAnalysis analysis =

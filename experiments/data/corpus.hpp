@@ -4,6 +4,7 @@
 // and writes it with write_pt_split. Both sides agree on this struct only.
 #pragma once
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -37,5 +38,14 @@ struct Split {
     return n;
   }
 };
+
+/// Pointers to the first n sequences of `seqs` (all when n is larger), in order: what the
+/// readers of many sequences (back-translation) take.
+inline std::vector<const Sequence*> sequence_pointers(const std::vector<Sequence>& seqs,
+                                                      size_t n = SIZE_MAX) {
+  std::vector<const Sequence*> out;
+  for (size_t i = 0; i < seqs.size() && i < n; ++i) out.push_back(&seqs[i]);
+  return out;
+}
 
 }  // namespace momp

@@ -1,5 +1,7 @@
 #include "experiments/data/run_vocabularies.hpp"
 
+#include <filesystem>
+
 #include "experiments/data/pt_loader.hpp"
 
 namespace momp {
@@ -40,6 +42,18 @@ RunVocabularies load_run_vocabularies(const DataConfig& cfg) {
 
 RunVocabularies load_run_vocabularies(const DataConfig& cfg, const Split& train) {
   return make_vocabularies(cfg, &train);
+}
+
+RunVocabularies load_run_dir_vocabularies(const std::string& run_dir) {
+  auto file = [&](const char* name) { return (std::filesystem::path(run_dir) / name).string(); };
+  for (const char* name : {"src_vocab.txt", "gloss_vocab.txt"})
+    if (!std::filesystem::exists(file(name)))
+      throw Error(file(name) + ": missing; it is written by `momp train` into its run directory");
+  RunVocabularies v;
+  v.source = Vocabulary::load(file("src_vocab.txt"), Vocabulary::Kind::source);
+  v.gloss = Vocabulary::load(file("gloss_vocab.txt"), Vocabulary::Kind::gloss);
+  v.origin = "the run directory " + run_dir;
+  return v;
 }
 
 }  // namespace momp

@@ -25,4 +25,8 @@ RunVocabularies load_run_vocabularies(const DataConfig& cfg);
 /// gives it (length-filtered), so nothing is read again.
 RunVocabularies load_run_vocabularies(const DataConfig& cfg, const Split& train);
 
+/// A trained run's own vocabularies: <run_dir>/src_vocab.txt and gloss_vocab.txt, which `momp
+/// train` writes (an Error naming a missing one and what writes it).
+RunVocabularies load_run_dir_vocabularies(const std::string& run_dir);
+
 }  // namespace momp

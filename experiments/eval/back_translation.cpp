@@ -19,7 +19,8 @@ namespace momp {
 namespace fs = std::filesystem;
 
 TranslatorBatch upload_translator_batch(Device& d, const std::vector<TranslatorExample>& examples,
-                                        size_t frame_step, const Vocabulary& text_vocab) {
+                                        size_t frame_step, const RunVocabularies& vocabs) {
+  const Vocabulary& text_vocab = vocabs.source;
   MOMP_CHECK(!examples.empty() && frame_step >= 1, "upload_translator_batch: empty batch or frame step 0");
   const size_t B = examples.size(), F = kJointValues;
   std::vector<size_t> kept(B);
@@ -58,19 +59,17 @@ TranslatorBatch upload_translator_batch(Device& d, const std::vector<TranslatorE
   if (examples[0].gloss) {
     std::vector<std::vector<int32_t>> gloss;
     for (const TranslatorExample& e : examples) gloss.push_back(*e.gloss);
-    const PaddedTokens g = pad_tokens(gloss, 2);
+    const int32_t pad = vocabs.gloss.pad();
+    const PaddedTokens g = pad_tokens(gloss, pad);
     out.gloss = Tensor::from_host_i32(d, {B, std::max<size_t>(g.max_tokens, 1)},
-                                      g.max_tokens ? g.ids : std::vector<int32_t>(B, 2));
+                                      g.max_tokens ? g.ids : std::vector<int32_t>(B, pad));
     out.gloss_lengths = Tensor::from_host_i32(d, {B}, g.lengths);
   }
   return out;
 }
 
-TextDecodeOptions TextDecodeOptions::from_yaml(const ConfigNode& testing,
-                                               const std::vector<std::string>& extra) {
-  std::vector<std::string> keys = {"beam_size", "alpha", "max_output_length", "gloss_beam", "batch_size"};
-  keys.insert(keys.end(), extra.begin(), extra.end());
-  testing.check_keys(keys);
+TextDecodeOptions TextDecodeOptions::from_yaml(const ConfigNode& testing) {
+  testing.check_keys({"beam_size", "alpha", "max_output_length", "gloss_beam", "batch_size"});
   TextDecodeOptions o;
   o.beam_size = testing.get_size("beam_size", o.beam_size, 1, 64);
   o.alpha = testing.get_number("alpha", o.alpha, -1.0, 10.0);  // -1: no length penalty
@@ -148,11 +147,12 @@ std::vector<std::vector<int32_t>> greedy_text(Tape& tape, SignTranslator& model,
   return out;
 }
 
-/// Beam search for one sequence (memory [1, S, d]): JoeyNMT's / SLT's, n_best 1. Each step keeps
+/// Beam search for one sequence (memory [1, S, d] of `frames` valid positions): JoeyNMT's /
+/// SLT's, n_best 1. Each step keeps
 /// the beam_size best continuations by summed log-probability; one that ends in </s> is finished
 /// with score / length_penalty; the search ends when the best continuation is finished or at
 /// max_len (unfinished beams then count as finished).
-std::vector<int32_t> beam_text(Tape& tape, SignTranslator& model, const Var& memory, const Tensor& mem_len,
+std::vector<int32_t> beam_text(Tape& tape, SignTranslator& model, const Var& memory, int32_t frames,
                                const Vocabulary& vocab, const TextDecodeOptions& o) {
   struct Hyp {
     std::vector<int32_t> ids;  // after <s>
@@ -165,8 +165,7 @@ std::vector<int32_t> beam_text(Tape& tape, SignTranslator& model, const Var& mem
     const size_t R = beams.size();
     std::vector<Var> copies(R, memory);
     Var mem = R == 1 ? memory : concat(tape, copies, 0);
-    std::vector<int32_t> rep_len(R, mem_len.to_host_i32()[0]);
-    Tensor lens = Tensor::from_host_i32(d, {R}, rep_len);
+    Tensor lens = Tensor::from_host_i32(d, {R}, std::vector<int32_t>(R, frames));
     std::vector<int32_t> prefixes;
     for (const Hyp& h : beams) {
       prefixes.push_back(vocab.bos());
@@ -227,7 +226,7 @@ Readings read_back(Device& d, SignTranslator& model, const RunVocabularies& voca
     std::vector<TranslatorExample> ex;
     for (size_t i = first; i < std::min(seqs.size(), first + o.batch_size); ++i) ex.push_back({seqs[i]});
     const size_t B = ex.size();
-    TranslatorBatch batch = upload_translator_batch(d, ex, frame_step, vocabs.source);
+    TranslatorBatch batch = upload_translator_batch(d, ex, frame_step, vocabs);
     Var memory = model.encode(tape, batch.frames, batch.frame_lengths);
     if (model.has_recognition()) {
       Var glp = log_softmax(tape, model.gloss_logits(tape, memory));
@@ -259,8 +258,7 @@ Readings read_back(Device& d, SignTranslator& model, const RunVocabularies& voca
       const std::vector<int32_t> len = batch.frame_lengths.to_host_i32();
       for (size_t b = 0; b < B; ++b) {
         Var mem_b = slice(tape, memory, 0, b, b + 1);
-        Tensor len_b = Tensor::from_host_i32(d, {1}, {len[b]});
-        out.text.push_back(words_of(vocabs.source, beam_text(tape, model, mem_b, len_b, vocabs.source, o)));
+        out.text.push_back(words_of(vocabs.source, beam_text(tape, model, mem_b, len[b], vocabs.source, o)));
       }
     }
     tape.clear();
@@ -294,6 +292,18 @@ BackTranslationScores score_readings(const Readings& r, const std::vector<std::s
   return s;
 }
 
+BackTranslationScores score_against(const Readings& readings, const Split& refs) {
+  MOMP_CHECK(
+      readings.text.size() <= refs.sequences.size(),
+      "score_against: " << readings.text.size() << " readings of " << refs.sequences.size() << " sequences");
+  std::vector<std::string> text, gloss;
+  for (size_t i = 0; i < readings.text.size(); ++i) {
+    text.push_back(refs.sequences[i].text);
+    gloss.push_back(refs.sequences[i].gloss);
+  }
+  return score_readings(readings, text, gloss);
+}
+
 ModelSizes translator_sizes(const RunVocabularies& vocabs) {
   const bool glosses = vocabs.gloss.size() > vocabs.gloss.specials();
   return {vocabs.source.size(), glosses ? vocabs.gloss.size() : 0, (size_t)kJointValues};
@@ -325,11 +335,7 @@ TrainedTranslator load_trained_translator(Device& device, const std::string& run
                       "' is not a back-translation model (sign_language_transformer)");
   m.checkpoint = checkpoint.empty() ? file("best.ckpt") : checkpoint;
   if (!fs::exists(m.checkpoint)) throw Error(m.checkpoint + ": no such checkpoint (momp train writes it)");
-  for (const char* name : {"src_vocab.txt", "gloss_vocab.txt"})
-    if (!fs::exists(file(name))) throw Error(file(name) + ": missing; it is written by `momp train`");
-  m.vocabs.source = Vocabulary::load(file("src_vocab.txt"), Vocabulary::Kind::source);
-  m.vocabs.gloss = Vocabulary::load(file("gloss_vocab.txt"), Vocabulary::Kind::gloss);
-  m.vocabs.origin = "the run directory " + run_dir;
+  m.vocabs = load_run_dir_vocabularies(run_dir);
   m.skip_frames = root.section("data").get_size("skip_frames", 1, 1, 1000);
   const ConfigNode testing = root.child("testing");
   m.decode = TextDecodeOptions::from_yaml(testing);

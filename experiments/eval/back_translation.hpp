@@ -26,9 +26,10 @@ struct TranslatorExample {
 };
 
 /// Pads a batch: the joints of every frame_step-th frame (the counter dropped); with ids, the
-/// decoder input <s> w_1 .. w_n and target w_1 .. w_n </s>, and the CTC glosses.
+/// decoder input <s> w_1 .. w_n and target w_1 .. w_n </s> (vocabs.source), and the CTC glosses
+/// (padded with vocabs.gloss's <pad>).
 TranslatorBatch upload_translator_batch(Device& device, const std::vector<TranslatorExample>& examples,
-                                        size_t frame_step, const Vocabulary& text_vocab);
+                                        size_t frame_step, const RunVocabularies& vocabs);
 
 /// How text and glosses are decoded (the `testing:` keys of a translator config).
 struct TextDecodeOptions {
@@ -38,8 +39,8 @@ struct TextDecodeOptions {
   size_t gloss_beam = 1;          ///< CTC prefix beam width; 1: best path
   size_t batch_size = 32;         ///< sequences per encoder batch
   /// Reads beam_size, alpha, max_output_length, gloss_beam, batch_size of `testing` (absent
-  /// keys keep their defaults); `extra` keys are allowed beside them.
-  static TextDecodeOptions from_yaml(const ConfigNode& testing, const std::vector<std::string>& extra = {});
+  /// keys keep their defaults).
+  static TextDecodeOptions from_yaml(const ConfigNode& testing);
 };
 
 /// What the translator read: one text line and one gloss line per sequence (gloss empty
@@ -66,6 +67,10 @@ struct BackTranslationScores {
 /// Scores readings against the references (text always, glosses when both sides have them).
 BackTranslationScores score_readings(const Readings& readings, const std::vector<std::string>& ref_text,
                                      const std::vector<std::string>& ref_gloss);
+
+/// score_readings against the first readings.text.size() sequences of `refs` (their text and
+/// glosses): readings of refs' own poses, or of poses produced from refs' sources.
+BackTranslationScores score_against(const Readings& readings, const Split& refs);
 
 /// A trained translator loaded from its run directory (config.yaml, vocabularies, a checkpoint).
 struct TrainedTranslator {

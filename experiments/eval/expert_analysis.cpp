@@ -5,42 +5,11 @@
 #include <cstdio>
 #include <sstream>
 
-#include "core/basic_ops.hpp"
 #include "core/host_rng.hpp"
 
 namespace momp {
 
 namespace {
-
-/// The cached step model of a mixture, with the alpha of every step copied on the device into
-/// [B, max_steps, K] (row t: the weights of the frame position t produces). No host reads.
-class AlphaRecorder : public StepModel {
- public:
-  explicit AlphaRecorder(StepModel& inner) : inner_(inner) {}
-  size_t frame_size() const override { return inner_.frame_size(); }
-  void begin(Tape& tape, const ModelBatch& batch, size_t max_steps) override {
-    inner_.begin(tape, batch, max_steps);
-    max_steps_ = max_steps;
-    alpha_ = Tensor();
-  }
-  Var step(Tape& tape, const Var& frame, size_t t) override {
-    Var next = inner_.step(tape, frame, t);
-    const Outputs& out = inner_.last();
-    MOMP_CHECK(out.has("alpha"), "expert analysis: the model's decoding step gives no \"alpha\"");
-    const Tensor& a = out.get("alpha").value();  // [B, 1, K]
-    if (!alpha_.defined()) alpha_ = Tensor::zeros(tape.device(), {a.dim(0), max_steps_, a.dim(2)});
-    slice_backward(a, 1, t, alpha_);
-    return next;
-  }
-  const Outputs& last() const override { return inner_.last(); }
-  void end() override { inner_.end(); }
-  const Tensor& alpha() const { return alpha_; }
-
- private:
-  StepModel& inner_;
-  size_t max_steps_ = 0;
-  Tensor alpha_;
-};
 
 size_t scored_sequences(const PoseEvalOptions& o, const Split& split) {
   return o.first_n == 0 ? split.sequences.size() : std::min(o.first_n, split.sequences.size());
@@ -160,6 +129,7 @@ AlphaFrames record_alpha(Device& device, Model& model, const MixtureRun& run, co
     DeviceBatch batch = upload_batch(device, enc, index_range(first, o.batch_size, n));
     greedy_decode(recorder, batch.model, greedy);
     const Tensor& a = recorder.alpha();
+    MOMP_CHECK(a.defined(), "expert analysis: the model's decoding step gives no \"alpha\"");
     const size_t L = a.dim(1), K = a.dim(2);
     MOMP_CHECK(r.experts == 0 || r.experts == K, "record_alpha: the mixture changed its K");
     r.experts = K;

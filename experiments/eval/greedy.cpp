@@ -126,4 +126,20 @@ GreedyResult greedy_decode(StepModel& model, const ModelBatch& batch, const Gree
   return r;
 }
 
+void AlphaRecorder::begin(Tape& tape, const ModelBatch& batch, size_t max_steps) {
+  inner_.begin(tape, batch, max_steps);
+  max_steps_ = max_steps;
+  alpha_ = Tensor();
+}
+
+Var AlphaRecorder::step(Tape& tape, const Var& frame, size_t t) {
+  Var next = inner_.step(tape, frame, t);
+  if (inner_.last().has("alpha")) {
+    const Tensor& a = inner_.last().get("alpha").value();  // [B, 1, K]
+    if (!alpha_.defined()) alpha_ = Tensor::zeros(tape.device(), {a.dim(0), max_steps_, a.dim(2)});
+    slice_backward(a, 1, t, alpha_);
+  }
+  return next;
+}
+
 }  // namespace momp

@@ -46,6 +46,27 @@ class PrefixStepModel : public StepModel {
   Outputs last_;   ///< "frames" of the last step
 };
 
+/// A StepModel that passes every call to `inner` and copies each step's "alpha" ([B, 1, K], when
+/// the model has one) on the device into row t of a [B, max_steps, K] tensor: the blending
+/// coefficients of the frame each position produces, read once after the decode (no host read
+/// in the loop). `momp produce` and the expert analysis record alpha this way.
+class AlphaRecorder : public StepModel {
+ public:
+  explicit AlphaRecorder(StepModel& inner) : inner_(inner) {}
+  size_t frame_size() const override { return inner_.frame_size(); }
+  void begin(Tape& tape, const ModelBatch& batch, size_t max_steps) override;
+  Var step(Tape& tape, const Var& frame, size_t t) override;
+  const Outputs& last() const override { return inner_.last(); }
+  void end() override { inner_.end(); }
+  /// [B, max_steps, K] of the last decode; undefined when the model gives no alpha.
+  const Tensor& alpha() const { return alpha_; }
+
+ private:
+  StepModel& inner_;
+  size_t max_steps_ = 0;
+  Tensor alpha_;
+};
+
 struct GreedyOptions {
   Timing timing = Timing::gt;
   size_t max_output_length = 300;  ///< free: most predicted frames (output rows <= this + 1)

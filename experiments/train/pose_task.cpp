@@ -19,7 +19,7 @@ namespace {
 class PoseTask : public TrainTask {
  public:
   PoseTask(Device& device, const ConfigNode& root, const TrainingConfig& cfg, const DataConfig& data)
-      : d_(device), cfg_(cfg), data_(data) {
+      : d_(device), regression_(cfg.regression), src_(data.src) {
     train_ = data.load("train");
     dev_ = data.load("dev");
     vocabs_ = load_run_vocabularies(data, train_);
@@ -59,7 +59,7 @@ class PoseTask : public TrainTask {
     dir.write_file("start_frame.txt", frame.str() + "\n");
     const size_t max_frames = train_.max_frames();
     nlohmann::json stats = {
-        {"train_sequences", train_.sequences.size()}, {"max_train_frames", max_frames}, {"src", data_.src}};
+        {"train_sequences", train_.sequences.size()}, {"max_train_frames", max_frames}, {"src", src_}};
     dir.write_file("data_stats.json", stats.dump(2) + "\n");
   }
   std::vector<NamedTensor> checkpoint_tensors() const override {
@@ -76,20 +76,18 @@ class PoseTask : public TrainTask {
     axpby(1.0f / (float)batches_per_epoch, noise_acc_, 0.0f, noise_stds_);
     noise_acc_.fill_zero();
   }
-  TaskForward forward(Tape& tape, const MixtureRun& run, const std::vector<size_t>& indices,
-                      uint64_t epoch) override {
+  size_t forward(Tape& tape, const MixtureRun& run, const std::vector<size_t>& indices, uint64_t epoch,
+                 StepForward& f) override {
     batch_ = upload_batch(d_, train_enc_, indices);
     if (noise_on_ && epoch > 0) batch_.model.noise_stds = noise_stds_;  // none in the first epoch
-    TaskForward f;
     f.out = built_.model->forward(tape, batch_.model, run);
     LossTargets targets = batch_.targets;
-    targets.regression = cfg_.regression;
+    targets.regression = regression_;
     f.terms = built_.model->losses(tape, f.out, targets);
-    f.frames = batch_.frames;
-    return f;
+    return batch_.frames;
   }
-  void after_forward(const TaskForward& step) override {
-    if (noise_on_) accumulate_feature_std(step.out.get("frames").value(), batch_.targets.frames, noise_acc_);
+  void after_forward(const Outputs& out) override {
+    if (noise_on_) accumulate_feature_std(out.get("frames").value(), batch_.targets.frames, noise_acc_);
   }
   TaskValidation validate(size_t sentences, size_t batch_size) override;
   bool lower_is_better() const override { return true; }
@@ -104,8 +102,8 @@ class PoseTask : public TrainTask {
 
  private:
   Device& d_;
-  TrainingConfig cfg_;
-  DataConfig data_;
+  RegLossOptions regression_;  ///< training.regression: the pose heads' regression terms
+  std::string src_;            ///< data.src
   Split train_, dev_;
   RunVocabularies vocabs_;
   EncodedSplit train_enc_, dev_enc_;
@@ -132,7 +130,7 @@ TaskValidation PoseTask::validate(size_t sentences, size_t batch_size) {
     DeviceBatch b = upload_batch(d_, dev_enc_, index_range(first, batch_size, n_dev));
     Outputs out = model.forward(tape, b.model, run);
     LossTargets targets = b.targets;
-    targets.regression = cfg_.regression;
+    targets.regression = regression_;
     LossTerms terms = model.losses(tape, out, targets);
     for (const auto& [name, t] : terms) dev_terms[name] += t.value().to_host()[0] * (double)b.indices.size();
     seen += b.indices.size();

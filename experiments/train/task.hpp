@@ -16,17 +16,11 @@
 #include "core/atomic_output.hpp"
 #include "core/checkpoint.hpp"
 #include "experiments/data/data_config.hpp"
+#include "experiments/train/objective.hpp"
 #include "experiments/train/training_config.hpp"
 #include "layers/model.hpp"
 
 namespace momp {
-
-/// A step's forward pass: outputs and the unweighted loss terms.
-struct TaskForward {
-  Outputs out;
-  LossTerms terms;
-  size_t frames = 0;  ///< frames the step learned from (the throughput line)
-};
 
 /// One validation on the dev subset.
 struct TaskValidation {
@@ -52,12 +46,14 @@ class TrainTask {
   virtual void restore(const SafetensorsFile& /*file*/) {}
   /// Before the first step of every epoch (batches_per_epoch steps each).
   virtual void begin_epoch(uint64_t /*epoch*/, uint64_t /*batches_per_epoch*/) {}
-  /// The forward pass and loss terms of train sequences `indices` in the tape's mode with the
-  /// plan's run; `epoch` is the step's epoch.
-  virtual TaskForward forward(Tape& tape, const MixtureRun& run, const std::vector<size_t>& indices,
-                              uint64_t epoch) = 0;
-  /// After the objective is formed, before backward (the pose task's noise statistics).
-  virtual void after_forward(const TaskForward& /*step*/) {}
+  /// The forward pass of train sequences `indices` in the tape's mode with the plan's run:
+  /// fills f.out and f.terms (unweighted; the objective weighs them). `epoch` is the step's
+  /// epoch. Returns the frames the step learns from (the throughput line).
+  virtual size_t forward(Tape& tape, const MixtureRun& run, const std::vector<size_t>& indices,
+                         uint64_t epoch, StepForward& f) = 0;
+  /// After the objective is formed, before backward (the pose task's noise statistics), with
+  /// the outputs of the last forward.
+  virtual void after_forward(const Outputs& /*out*/) {}
   /// Evaluates the first `sentences` dev sequences (0: all) in eval mode.
   virtual TaskValidation validate(size_t sentences, size_t batch_size) = 0;
   /// Whether a lower eval_metric is better (DTW) or a higher one (BLEU-4).

@@ -33,10 +33,7 @@ TrainedModel load_trained_model(Device& device, const ConfigNode& root, const st
     throw Error(
         m.checkpoint + ": no such checkpoint" +
         (checkpoint.empty() ? std::string("; train first (momp train), or name one with --ckpt") : ""));
-  read_run_file(file("src_vocab.txt"));
-  m.vocabs.source = Vocabulary::load(file("src_vocab.txt"), Vocabulary::Kind::source);
-  m.vocabs.gloss = Vocabulary::load(file("gloss_vocab.txt"), Vocabulary::Kind::gloss);
-  m.vocabs.origin = "the run directory " + m.run_dir;
+  m.vocabs = load_run_dir_vocabularies(m.run_dir);
   std::istringstream frame(read_run_file(file("start_frame.txt")));
   for (float v; frame >> v;) m.start_frame.push_back(v);
   if (m.start_frame.size() != (size_t)kFrameValues)

@@ -408,9 +408,7 @@ TrainResult Trainer::run() {
         Tape tp(d);
         tp.set_training(false);
         StepForward f;
-        TaskForward tf = task.forward(tp, one.run, first_batch, 0);
-        f.out = tf.out;
-        f.terms = tf.terms;
+        task.forward(tp, one.run, first_batch, 0, f);
         weigh_terms(tp, one, s.cfg, f);
         tp.backward(f.total);
         std::map<std::string, double> sq;
@@ -525,13 +523,11 @@ TrainResult Trainer::run() {
     if (index == 0) task.begin_epoch(epoch, per_epoch);
     const StepPlan plan = s.stage->plan(s.step);
     Tape tape(d);
-    TaskForward tf;
+    size_t frames = 0;
     StepForward f = run_step(
         tape, groups, *s.adam, *s.nonfinite, plan, s.cfg, s.step,
         [&](Tape& t, StepForward& sf) {
-          tf = task.forward(t, plan.run, s.epoch_batches[index], epoch);
-          sf.out = tf.out;
-          sf.terms = tf.terms;
+          frames = task.forward(t, plan.run, s.epoch_batches[index], epoch, sf);
         },
         [&](Tape& t, StepForward& sf) {
           if (s.term_names.empty()) check_loss_weights(s.cfg, sf.terms);  // before the first update
@@ -541,7 +537,7 @@ TrainResult Trainer::run() {
                 term.second = scale(t, term.second, std::numeric_limits<float>::quiet_NaN());
                 sf.total = add(t, sf.total, term.second);
               }
-          task.after_forward(tf);
+          task.after_forward(sf.out);
         });
     if (s.term_names.empty()) {
       for (const auto& term : f.terms) s.term_names.push_back(term.first);
@@ -556,7 +552,7 @@ TrainResult Trainer::run() {
       }
     ++s.step;
     ++s.window_steps;
-    s.window_frames += tf.frames;
+    s.window_frames += frames;
     if (signal_at > 0 && s.step == signal_at) std::raise(SIGINT);
 
     const bool last = s.step >= s.cfg.max_steps;

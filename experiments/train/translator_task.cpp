@@ -8,6 +8,7 @@
 
 #include "experiments/data/run_vocabularies.hpp"
 #include "experiments/eval/back_translation.hpp"
+#include "experiments/eval/pose_batch.hpp"
 #include "experiments/train/task.hpp"
 
 namespace momp {
@@ -17,7 +18,7 @@ namespace {
 class TranslatorTask : public TrainTask {
  public:
   TranslatorTask(Device& device, const ConfigNode& root, const TrainingConfig& cfg, const DataConfig& data)
-      : d_(device), data_(data) {
+      : d_(device) {
     if (data.src != "text")
       root.section("data").fail("src",
                                 "a back-translation model reads poses into text: data.src must be text");
@@ -27,15 +28,9 @@ class TranslatorTask : public TrainTask {
     train_ = data.load("train");
     dev_ = data.load("dev");
     vocabs_ = load_run_vocabularies(data, train_);
-    glosses_ = vocabs_.gloss.size() > vocabs_.gloss.specials();
-    for (const Sequence& q : train_.sequences) {
-      train_text_.push_back(vocabs_.source.encode(q.text));
-      if (glosses_) train_gloss_.push_back(vocabs_.gloss.encode(q.gloss));
-    }
-    for (const Sequence& q : dev_.sequences) {
-      dev_text_.push_back(vocabs_.source.encode(q.text));
-      if (glosses_) dev_gloss_.push_back(vocabs_.gloss.encode(q.gloss));
-    }
+    // The pose models' encoding of the text side: the sentences with </s>, and the glosses.
+    train_enc_ = encode_split(train_, vocabs_, "text");
+    dev_enc_ = encode_split(dev_, vocabs_, "text");
     ModelSizes sizes = translator_sizes(vocabs_);
     sizes.batch = cfg.batch_size;
     sizes.length = train_.max_frames();
@@ -66,13 +61,14 @@ class TranslatorTask : public TrainTask {
                             {"trg", "text"}};
     dir.write_file("data_stats.json", stats.dump(2) + "\n");
   }
-  TaskForward forward(Tape& tape, const MixtureRun&, const std::vector<size_t>& indices, uint64_t) override {
-    TranslatorBatch batch = upload(train_, train_text_, train_gloss_, indices);
-    TaskForward f;
+  size_t forward(Tape& tape, const MixtureRun&, const std::vector<size_t>& indices, uint64_t,
+                 StepForward& f) override {
+    TranslatorBatch batch = upload(train_enc_, indices);
     f.out = built_.model->forward(tape, batch);
     f.terms = built_.model->losses(tape, f.out, batch);
-    for (size_t i : indices) f.frames += train_.sequences[i].frames;
-    return f;
+    size_t frames = 0;
+    for (size_t i : indices) frames += train_.sequences[i].frames;
+    return frames;
   }
   TaskValidation validate(size_t sentences, size_t batch_size) override {
     TaskValidation v;
@@ -83,28 +79,20 @@ class TranslatorTask : public TrainTask {
     tape.set_recording(false);
     std::map<std::string, double> dev_terms;
     for (size_t first = 0; first < n; first += batch_size) {
-      std::vector<size_t> idx;
-      for (size_t i = first; i < std::min(n, first + batch_size); ++i) idx.push_back(i);
-      TranslatorBatch batch = upload(dev_, dev_text_, dev_gloss_, idx);
+      const std::vector<size_t> idx = index_range(first, batch_size, n);
+      TranslatorBatch batch = upload(dev_enc_, idx);
       Outputs out = built_.model->forward(tape, batch);
       for (const auto& [name, t] : built_.model->losses(tape, out, batch))
         dev_terms[name] += t.value().to_host()[0] * (double)idx.size();
       tape.clear();
     }
     for (const auto& kv : dev_terms) v.line["dev"][kv.first] = kv.second / (double)n;
-    std::vector<const Sequence*> seqs;
-    std::vector<std::string> ref_text, ref_gloss;
-    for (size_t i = 0; i < n; ++i) {
-      seqs.push_back(&dev_.sequences[i]);
-      ref_text.push_back(dev_.sequences[i].text);
-      ref_gloss.push_back(dev_.sequences[i].gloss);
-    }
     TextDecodeOptions o = decode_;
     o.batch_size = batch_size;
-    const Readings r = read_back(d_, *built_.model, vocabs_, seqs, 1, o);
-    const BackTranslationScores scores = score_readings(r, ref_text, ref_gloss);
+    const Readings r = read_back(d_, *built_.model, vocabs_, sequence_pointers(dev_.sequences, n), 1, o);
+    const BackTranslationScores scores = score_against(r, dev_);
     v.line["bt"] = scores.to_json();
-    v.line["example"] = {{"reference", ref_text.empty() ? "" : ref_text[0]},
+    v.line["example"] = {{"reference", n == 0 ? "" : dev_.sequences[0].text},
                          {"reading", r.text.empty() ? "" : r.text[0]}};
     v.metric = scores.bleu[3];
     v.summary = "dev " + scores.line() + " on " + std::to_string(n) + " sequences";
@@ -118,20 +106,18 @@ class TranslatorTask : public TrainTask {
   }
 
  private:
-  TranslatorBatch upload(const Split& split, const std::vector<std::vector<int32_t>>& text,
-                         const std::vector<std::vector<int32_t>>& gloss, const std::vector<size_t>& indices) {
+  TranslatorBatch upload(const EncodedSplit& enc, const std::vector<size_t>& indices) {
     std::vector<TranslatorExample> ex;
-    for (size_t i : indices) ex.push_back({&split.sequences[i], &text[i], glosses_ ? &gloss[i] : nullptr});
-    return upload_translator_batch(d_, ex, 1, vocabs_.source);
+    for (size_t i : indices)
+      ex.push_back({&enc.split->sequences[i], &enc.src[i], enc.gloss.empty() ? nullptr : &enc.gloss[i]});
+    return upload_translator_batch(d_, ex, 1, vocabs_);
   }
 
   Device& d_;
-  DataConfig data_;
   TextDecodeOptions decode_;
   Split train_, dev_;
   RunVocabularies vocabs_;
-  bool glosses_ = false;
-  std::vector<std::vector<int32_t>> train_text_, train_gloss_, dev_text_, dev_gloss_;
+  EncodedSplit train_enc_, dev_enc_;
   BuiltTranslator built_;
 };
 
