@@ -76,15 +76,17 @@ momp_library(bench DIR experiments/bench USES testing train eval data layers cor
 # render: skeleton videos, frame strips and gnuplot plots; the only user of OpenCV and gnuplot.
 momp_library(render DIR experiments/render USES eval data core)
 target_link_libraries(momp_render PRIVATE ${OpenCV_LIBS})
+# reproduce: the paper's tables (`momp reproduce`): row runs, results/, Markdown tables.
+momp_library(reproduce DIR experiments/reproduce USES train eval data layers core)
 # app: the `momp` subcommands, the only code that opens the process-wide device.
-momp_library(app DIR experiments/app OBJECT EXCLUDE main.cpp USES bench train render eval data layers core)
+momp_library(app DIR experiments/app OBJECT EXCLUDE main.cpp USES bench reproduce train render eval data layers core)
 target_link_libraries(momp_app PUBLIC CLI11::CLI11)
 target_precompile_headers(momp_app PRIVATE <CLI/CLI.hpp> <nlohmann/json.hpp> <yaml-cpp/yaml.h>
                           <vector> <string> <map> <memory> <functional>)
 
 add_executable(momp experiments/app/main.cpp)
 # Object libraries are linked directly: their objects (and registrars) are not transitive.
-target_link_libraries(momp PRIVATE momp_app momp_bench momp_testing momp_train momp_render momp_eval
+target_link_libraries(momp PRIVATE momp_app momp_bench momp_reproduce momp_testing momp_train momp_render momp_eval
                       momp_data momp_layers momp_core)
 momp_target_defaults(momp)
 

@@ -20,7 +20,7 @@ endforeach()
 # inputs by tests/test_inputs.cpp (the fuzz preset builds them for libFuzzer).
 add_executable(momp_tests ${MOMP_TEST_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz_targets.cpp
                           ${PROJECT_BINARY_DIR}/generated/test_paths.cpp)
-target_link_libraries(momp_tests PRIVATE momp_app momp_bench momp_testing momp_train momp_render momp_eval
+target_link_libraries(momp_tests PRIVATE momp_app momp_bench momp_reproduce momp_testing momp_train momp_render momp_eval
                       momp_data momp_layers momp_core Catch2::Catch2)
 momp_target_defaults(momp_tests)
 target_precompile_headers(momp_tests PRIVATE <catch2/catch.hpp> <nlohmann/json.hpp> <vector> <string>)

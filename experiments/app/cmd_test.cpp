@@ -23,7 +23,7 @@
 #include "experiments/data/data_config.hpp"
 #include "experiments/eval/back_translation.hpp"
 #include "experiments/eval/expert_analysis.hpp"
-#include "experiments/eval/pose_eval.hpp"
+#include "experiments/eval/pose_test.hpp"
 #include "experiments/train/trained_model.hpp"
 
 namespace momp {
@@ -85,8 +85,6 @@ int run_test(const TestArgs& a) {
   std::unique_ptr<TrainedTranslator> bt;
   if (!bt_dir.empty()) bt = std::make_unique<TrainedTranslator>(load_trained_translator(device, bt_dir));
   const DataConfig data = DataConfig::from_config(root);
-  const Split train = data.load("train");
-  const std::vector<float> mean = mean_frame(train);
   const MixtureRun run = m.built.model->default_run();
   const std::string ckpt_stem = fs::path(m.checkpoint).stem().string();
   std::unique_ptr<Split> experts_split;
@@ -107,37 +105,12 @@ int run_test(const TestArgs& a) {
     std::printf("back-translation evaluator %s (BLEU x 100 against the source sentences)\n",
                 bt->checkpoint.c_str());
   }
+  PoseTestOptions po;
+  po.batch_size = a.batch_size;
+  po.max_train_frames = m.max_train_frames;
+  po.bt = bt.get();
+  out.update(test_pose_model(device, *m.built.model, run, m.vocabs, data, po));
   const size_t skip = data.skip_frames;
-  std::printf("%-6s %-7s %10s %10s %8s %9s\n", "split", "timing", "DTW-MJE", "mean-pose", "ratio", "seconds");
-  for (const char* split_name : {"dev", "test"}) {
-    const Split split = data.load(split_name);
-    const EncodedSplit enc = encode_split(split, m.vocabs, data.src);
-    const double baseline = mean_pose_dtw(mean, split);
-    out[split_name]["mean_pose_dtw"] = baseline;
-    out[split_name]["sequences"] = split.sequences.size();
-    if (bt) {
-      const BackTranslationScores ceiling = back_translate(device, *bt, split.sequences, split, skip);
-      out[split_name]["bt_ground_truth"] = ceiling.to_json();
-      std::printf("%-6s %-7s %s\n", split_name, "ground truth (ceiling)", ceiling.line().c_str());
-    }
-    for (Timing timing : {Timing::gt, Timing::free}) {
-      PoseEvalOptions o;
-      o.timing = timing;
-      o.batch_size = a.batch_size;
-      o.stop_threshold = free_running_threshold(std::max<size_t>(m.max_train_frames, 1));
-      o.keep_outputs = bt != nullptr;
-      // Both modes start from the reference's first frame; free then runs on its own counter.
-      const PoseEvalResult r = evaluate_dtw(device, *m.built.model, run, enc, o);
-      out[split_name][timing_name(timing)] = {{"dtw", r.dtw}, {"frames", r.frames}, {"seconds", r.seconds}};
-      std::printf("%-6s %-7s %10.4f %10.4f %8.3f %9.2f\n", split_name, timing_name(timing), r.dtw, baseline,
-                  r.dtw / baseline, r.seconds);
-      if (bt) {
-        const BackTranslationScores s = back_translate(device, *bt, r.outputs, split, skip);
-        out[split_name][timing_name(timing)]["bt"] = s.to_json();
-        std::printf("%-6s %-7s %s\n", split_name, timing_name(timing), s.line().c_str());
-      }
-    }
-  }
   const std::string path = (fs::path(m.run_dir) / ("test_" + ckpt_stem + ".json")).string();
   write_file_atomic(path, out.dump(2) + "\n");
   std::printf("wrote %s\n", path.c_str());

@@ -68,19 +68,6 @@ double ms_since(bench_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(bench_clock::now() - t0).count();
 }
 
-std::string source_commit() {
-  std::string cmd =
-      std::string("git -C '") + source_dir() + "' describe --always --dirty --abbrev=12 2>/dev/null";
-  std::string out;
-  if (FILE* p = popen(cmd.c_str(), "r")) {
-    char buf[128];
-    while (fgets(buf, sizeof buf, p)) out += buf;
-    pclose(p);
-  }
-  while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
-  return out.empty() ? "unknown" : out;
-}
-
 int pocl_threads(std::string* how) {
   if (const char* v = std::getenv("POCL_MAX_PTHREAD_COUNT"); v && std::atoi(v) > 0) {
     *how = std::string("POCL_MAX_PTHREAD_COUNT=") + v;

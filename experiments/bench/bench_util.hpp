@@ -60,9 +60,6 @@ std::ofstream open_json_lines(const std::string& path);
 
 double ms_since(bench_clock::time_point t0);
 
-/// `git describe` of the source tree at run time (the tree is shared, so "-dirty" is likely).
-std::string source_commit();
-
 /// PoCL's worker-thread count: POCL_MAX_PTHREAD_COUNT when set, else one per compute unit;
 /// `how` says which.
 int pocl_threads(std::string* how);
