@@ -152,6 +152,27 @@ void remove_stale_temp_files(const std::string& dir) {
   }
 }
 
+/// Creates `dir` and its missing ancestors; returns the ones it created, deepest first.
+std::vector<std::string> create_missing_dirs(const fs::path& dir) {
+  std::vector<fs::path> missing;  // deepest first
+  std::error_code ec;
+  for (fs::path p = dir; !p.empty() && !fs::exists(fs::symlink_status(p, ec)); p = p.parent_path())
+    missing.push_back(p);
+  std::vector<std::string> created;
+  for (auto it = missing.rbegin(); it != missing.rend(); ++it) {
+    if (fs::create_directory(*it, ec))
+      created.insert(created.begin(), it->string());
+    else if (ec)
+      throw OutputError(it->string() + ": cannot create: " + ec.message());
+  }
+  return created;
+}
+
+/// rmdir of each of `dirs` in order: only the empty ones go.
+void remove_empty_dirs(const std::vector<std::string>& dirs) {
+  for (const auto& d : dirs) ::rmdir(d.c_str());
+}
+
 void clear_directory(const std::string& dir) {
   std::error_code ec;
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
@@ -251,13 +272,23 @@ OutputLock::OutputLock(const std::string& output, const std::string& purpose) {
   fs::path out = fs::path(output).lexically_normal();
   if (out.filename().empty()) out = out.parent_path();
   lock_path_ = out.string() + ".lock";
-  std::error_code ec;
-  if (!out.parent_path().empty()) fs::create_directories(out.parent_path(), ec);
-  if (ec) throw OutputError(out.parent_path().string() + ": cannot create: " + ec.message());
+  try {
+    acquire(out.string(), out.parent_path().string(), purpose);
+  } catch (...) {
+    remove_empty_dirs(created_);
+    throw;
+  }
+}
+
+void OutputLock::acquire(const std::string& output, const std::string& parent, const std::string& purpose) {
   // A releasing holder unlinks the lock file while still holding it, so the file we opened
-  // may be gone (or replaced) by the time flock succeeds: then retry on the current file.
+  // may be gone (or replaced) by the time flock succeeds: then retry on the current file. A
+  // refused writer beside us may also remove the parent directory it created (ENOENT): retry.
   for (int attempt = 0;; ++attempt) {
+    const std::vector<std::string> made = create_missing_dirs(parent);
+    created_.insert(created_.end(), made.begin(), made.end());
     fd_ = ::open(lock_path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd_ < 0 && errno == ENOENT && attempt < 100) continue;
     if (fd_ < 0) fail(lock_path_, "cannot create the lock file");
     if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
       const int e = errno;
@@ -268,7 +299,7 @@ OutputLock::OutputLock(const std::string& output, const std::string& purpose) {
       std::string who = n > 0 ? std::string(holder, size_t(n)) : std::string();
       while (!who.empty() && (who.back() == '\n' || who.back() == ' ')) who.pop_back();
       if (e == EWOULDBLOCK)
-        throw OutputError(out.string() + ": another writer holds it (" +
+        throw OutputError(output + ": another writer holds it (" +
                           (who.empty() ? std::string("holder not recorded yet") : who) + "; lock file " +
                           lock_path_ + "). Wait for it to finish or choose another output");
       fail(lock_path_, "flock failed", e);
@@ -287,6 +318,7 @@ OutputLock::OutputLock(const std::string& output, const std::string& purpose) {
     const int e = errno;
     ::unlink(lock_path_.c_str());
     ::close(fd_);
+    fd_ = -1;
     fail(lock_path_, "cannot record the holder", e);
   }
 }
@@ -295,6 +327,7 @@ OutputLock::~OutputLock() {
   if (fd_ < 0) return;
   ::unlink(lock_path_.c_str());  // while still locked: see the constructor
   ::close(fd_);
+  remove_empty_dirs(created_);
 }
 
 // ---- OneShotOutputDir ----
@@ -374,30 +407,35 @@ void OneShotOutputDir::commit() {
 // ---- RunDir ----
 
 RunDir::RunDir(const std::string& dir, bool overwrite, const std::string& kind)
-    : dir_(output_dir_path(dir)), lock_(dir_, "momp " + kind) {
+    : dir_(output_dir_path(dir)), kind_(kind), lock_(dir_, "momp " + kind), overwrite_(overwrite) {
+  if (overwrite_) return;  // open() empties whatever is there
+  if (std::string why = foreign_reason(dir_, kind_, "--overwrite"); !why.empty()) throw OutputError(why);
+  reopened_ = marker_kind(dir_) == kind_;
+}
+
+void RunDir::open() {
+  MOMP_CHECK(!opened_, dir_ << ": RunDir opened twice");
   std::error_code ec;
   const auto st = fs::symlink_status(dir_, ec);
-  if (!ec && fs::exists(st)) {
-    const std::string why = foreign_reason(dir_, kind, "--overwrite");
-    if (!why.empty() && !overwrite) throw OutputError(why);
-    if (!fs::is_directory(st)) {
-      fs::remove(dir_, ec);
-      if (ec) throw OutputError(dir_ + ": cannot remove: " + ec.message());
-    } else if (overwrite) {
+  if (overwrite_ && !ec && fs::exists(st)) {
+    if (fs::is_directory(st)) {
       clear_directory(dir_);
     } else {
-      reopened_ = marker_kind(dir_) == kind;
+      fs::remove(dir_, ec);
+      if (ec) throw OutputError(dir_ + ": cannot remove: " + ec.message());
     }
   }
   fs::create_directories(dir_, ec);
   if (ec) throw OutputError(dir_ + ": cannot create: " + ec.message());
   remove_stale_temp_files(dir_);
-  if (marker_kind(dir_) != kind) write_file(kOutputMarker, kind + "\n");
+  opened_ = true;
+  if (marker_kind(dir_) != kind_) write_file(kOutputMarker, kind_ + "\n");
 }
 
 std::string RunDir::file(const std::string& name) const { return (fs::path(dir_) / name).string(); }
 
 void RunDir::write_file(const std::string& name, const std::string& bytes) {
+  MOMP_CHECK(opened_, dir_ << ": RunDir written before open()");
   const fs::path p = file(name);
   std::error_code ec;
   fs::create_directories(p.parent_path(), ec);

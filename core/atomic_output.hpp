@@ -4,8 +4,9 @@
 //   OutputLock                      one writer per output: flock on the sibling <output>.lock
 //   OneShotOutputDir                a directory written in one go (`momp synth`, produce, tables):
 //                                   filled as a temporary sibling, then swapped into place
-//   RunDir                          a long-lived directory (a training run): locked while open,
-//                                   each file replaced atomically
+//   RunDir                          a long-lived directory (a training run): locked and checked
+//                                   first, created or emptied only by open(), each file
+//                                   replaced atomically
 // Both directory kinds refuse a non-empty directory they did not write (no marker file of the
 // same kind) unless forced (`--force`, `--overwrite` for a run). POSIX only (Linux: flock,
 // fsync, renameat2).
@@ -84,9 +85,10 @@ class AtomicFile {
 
 /// An exclusive lock on an output (a file or directory path), held from construction to
 /// destruction: flock on the sibling `<output>.lock`, which records the holder's pid and
-/// `purpose` and is removed on release. A second holder of the same output, in this process
-/// or another, gets OutputError naming the output, the lock file and the holder. The lock
-/// dies with its process, so a killed writer never leaves a stale lock.
+/// `purpose` and is removed on release, with the parent directories the lock created when
+/// they are still empty (a refused writer leaves nothing behind). A second holder of the same
+/// output, in this process or another, gets OutputError naming the output, the lock file and
+/// the holder. The lock dies with its process, so a killed writer never leaves a stale lock.
 class OutputLock {
  public:
   OutputLock(const std::string& output, const std::string& purpose);
@@ -96,7 +98,9 @@ class OutputLock {
   const std::string& lock_path() const { return lock_path_; }
 
  private:
+  void acquire(const std::string& output, const std::string& parent, const std::string& purpose);
   std::string lock_path_;
+  std::vector<std::string> created_;  ///< parent directories this lock created, deepest first
   int fd_ = -1;
 };
 
@@ -125,27 +129,31 @@ class OneShotOutputDir {
   bool committed_ = false;
 };
 
-/// A long-lived output directory (a training run). The constructor locks `dir` for the
-/// object's lifetime and opens it: a missing or empty directory is created; one carrying a
-/// marker of this `kind` is reopened as it is (reopened() is true; the caller decides whether
-/// to resume); any other non-empty one is refused (OutputError) unless `overwrite`, which
-/// empties it first (as does `overwrite` on a reopened run). Files go in through
-/// write_file(), or an AtomicFile on file(name), so each is replaced whole.
+/// A long-lived output directory (a training run), taken in two steps so that a caller can
+/// still refuse after the checks without having changed anything. The constructor locks `dir`
+/// for the object's lifetime and checks it, writing nothing: a missing or empty directory is
+/// accepted; one carrying a marker of this `kind` is accepted as a run to reopen (reopened()
+/// is true unless `overwrite`; the caller decides whether to resume); any other non-empty one
+/// is refused (OutputError) unless `overwrite`. open() then creates the directory, or empties
+/// it with `overwrite`, and writes the marker. Destroyed before open(), it leaves `dir` as it
+/// was. file(name) may be read before open(); files go in after it, through write_file() or an
+/// AtomicFile on file(name), so each is replaced whole.
 class RunDir {
  public:
   RunDir(const std::string& dir, bool overwrite, const std::string& kind = "run");
   RunDir(const RunDir&) = delete;
   RunDir& operator=(const RunDir&) = delete;
 
+  void open();
   const std::string& dir() const { return dir_; }
   bool reopened() const { return reopened_; }
   std::string file(const std::string& name) const;
   void write_file(const std::string& name, const std::string& bytes);
 
  private:
-  std::string dir_;
+  std::string dir_, kind_;
   OutputLock lock_;
-  bool reopened_ = false;
+  bool overwrite_ = false, reopened_ = false, opened_ = false;
 };
 
 }  // namespace momp

@@ -311,6 +311,7 @@ TEST_CASE("a run directory is locked, reopened when ours, refused when foreign",
   {
     RunDir r(run, false);
     CHECK_FALSE(r.reopened());
+    r.open();
     r.write_file("config.yaml", "a: 1\n");
     r.write_file("ckpt/10.ckpt", "weights");
     r.write_file("config.yaml", "a: 2\n");  // replaced whole
@@ -322,12 +323,24 @@ TEST_CASE("a run directory is locked, reopened when ours, refused when foreign",
     std::ofstream(run + "/config.yaml.tmp.99999.0") << "stale";
     RunDir r(run, false);
     CHECK(r.reopened());
+    r.open();
     CHECK(read_all(r.file("config.yaml")) == "a: 2\n");
     CHECK_FALSE(fs::exists(run + "/config.yaml.tmp.99999.0"));
   }
   {
+    // Checked and locked, but never opened (the caller refused): nothing is emptied or made,
+    // not even the parent directories the lock needed.
+    RunDir kept(run, true);
+    CHECK(contains(output_error([&] { RunDir again(run, false); }), "momp run"));
+    RunDir fresh(dir + "/new/deeper/run2", false);
+    CHECK(fs::exists(dir + "/new/deeper/run2.lock"));
+  }
+  CHECK(names_in(run) == std::set<std::string>{kOutputMarker, "config.yaml", "ckpt"});
+  CHECK(names_in(dir) == std::set<std::string>{"run1"});
+  {
     RunDir r(run, true);  // overwrite: a fresh run
     CHECK_FALSE(r.reopened());
+    r.open();
     CHECK(names_in(run) == std::set<std::string>{kOutputMarker});
   }
   const std::string foreign = dir + "/mine";
@@ -339,6 +352,7 @@ TEST_CASE("a run directory is locked, reopened when ours, refused when foreign",
   CHECK(read_all(foreign + "/thesis.tex") == "do not lose");
   {
     RunDir r(foreign, true);
+    r.open();
     CHECK(names_in(foreign) == std::set<std::string>{kOutputMarker});
   }
   CHECK(contains(output_error([] { RunDir r(".", true); }), "current directory"));

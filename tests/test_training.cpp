@@ -337,6 +337,8 @@ model:
   CHECK_THROWS_WITH(
       train(tiny_config(dir / "c", huge, t)),
       Catch::Contains("key 'model': the model needs about") && Catch::Contains("for batch 8 x length"));
+  // A refused model leaves no run directory (nor its lock) behind.
+  CHECK(fs::is_empty(dir.path));
 }
 
 TEST_CASE("training: the run directory is refused without --resume or --overwrite", "[training]") {
@@ -351,6 +353,28 @@ TEST_CASE("training: the run directory is refused without --resume or --overwrit
   for (const char* f : {"config.yaml", "src_vocab.txt", "gloss_vocab.txt", "start_frame.txt",
                         "data_stats.json", "2.ckpt", "latest.ckpt", "best.ckpt", "validations.jsonl"})
     CHECK(fs::exists(dir / ("run/" + std::string(f))));
+  // --overwrite with a model that is refused when built (an unknown group, too large for the
+  // device) has not emptied the old run yet.
+  auto text_of = [](const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream text;
+    text << in.rdbuf();
+    return text.str();
+  };
+  const std::string config = text_of(dir / "run/config.yaml");
+  const std::string huge = R"(
+model:
+  type: progressive_transformer
+  encoder: {num_layers: 1, num_heads: 2, hidden_size: 65536, ff_size: 64}
+  decoder: {num_layers: 1, num_heads: 2, hidden_size: 65536, ff_size: 64}
+)";
+  CHECK_THROWS_WITH(train(tiny_config(dir / "run", huge, t), over), Catch::Contains("the model needs about"));
+  CHECK_THROWS_WITH(train(tiny_config(dir / "run", kPtModel, t + "  stop_group: gating\n"), over),
+                    Catch::Contains("key 'training.stop_group'"));
+  for (const char* f : {"config.yaml", "2.ckpt", "latest.ckpt", "best.ckpt", "validations.jsonl"})
+    CHECK(fs::exists(dir / ("run/" + std::string(f))));
+  CHECK(text_of(dir / "run/config.yaml") == config);
+  CHECK(step_of(dir / "run/latest.ckpt") == 2);
   // Files momp did not write are never emptied silently.
   fs::create_directories(dir / "foreign");
   std::ofstream(dir / "foreign/notes.txt") << "mine";

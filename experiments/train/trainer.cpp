@@ -207,7 +207,9 @@ Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& opt
   s.data = DataConfig::from_config(root);
   s.fault = nan_fault();
 
-  // The run directory first: a refused directory costs no data loading.
+  // The run directory is locked and checked first, so a refused directory costs no data
+  // loading, but created or emptied only once the model is built (open() below), so a refused
+  // model leaves it as it was.
   const bool overwrite = options.overwrite || s.cfg.overwrite;
   s.run_dir = std::make_unique<RunDir>(s.cfg.model_dir, overwrite && !options.resume, "run");
   const bool has_latest = fs::exists(s.run_dir->file("latest.ckpt"));
@@ -266,6 +268,7 @@ Trainer::Trainer(Device& device, const ConfigNode& root, const TrainOptions& opt
   s.batches = std::make_unique<TrainBatches>(s.task->train_lengths(), s.cfg.batch_size, s.cfg.random_seed,
                                              s.cfg.shuffle);
 
+  s.run_dir->open();
   if (options.resume) {
     // Everything a step depends on comes back from the checkpoint: parameters, moments,
     // optimizer and schedule state, the noise statistics; the batches and every random draw
