@@ -519,6 +519,7 @@ TEST_CASE("synth: momp synth writes its directory whole, alone, never over forei
   const auto failed = run_command(synth + " --out " + out + " --set synth.corpus=synth-phoenix" +
                                   " --set synth.source=/nonexistent 2>&1");
   CHECK(failed.status == 1);
+  CHECK(failed.output.find("momp import-phoenix") != std::string::npos);  // how to make the sentences
   CHECK(split_bytes(dir + "/both") == ref1);
 
   // A directory holding a file momp did not write is refused, then replaced with --force.

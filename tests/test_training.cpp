@@ -54,6 +54,13 @@ model:
   decoder: {num_layers: 1, num_heads: 2, hidden_size: 32, ff_size: 64}
 )";
 
+/// Refused when built: 2^16-wide stacks need terabytes of device memory.
+const char* kHugeModel = R"(
+model:
+  type: progressive_transformer
+  encoder: {num_layers: 1, num_heads: 2, hidden_size: 65536, ff_size: 64}
+  decoder: {num_layers: 1, num_heads: 2, hidden_size: 65536, ff_size: 64}
+)";
 const char* kPtMdnModel = R"(
 model:
   type: progressive_transformer
@@ -327,15 +334,9 @@ TEST_CASE("training: a group the model lacks and a model too large for the devic
   CHECK_THROWS_WITH(
       train(tiny_config(dir / "b", kPtModel, t + "  group_learning_rates: {gating: 0.1}\n")),
       Catch::Contains("tiny.yaml:") && Catch::Contains("key 'training.group_learning_rates.gating'"));
-  // Refused before anything is allocated: 2^16-wide stacks need terabytes.
-  const std::string huge = R"(
-model:
-  type: progressive_transformer
-  encoder: {num_layers: 1, num_heads: 2, hidden_size: 65536, ff_size: 64}
-  decoder: {num_layers: 1, num_heads: 2, hidden_size: 65536, ff_size: 64}
-)";
+  // Refused before anything is allocated.
   CHECK_THROWS_WITH(
-      train(tiny_config(dir / "c", huge, t)),
+      train(tiny_config(dir / "c", kHugeModel, t)),
       Catch::Contains("key 'model': the model needs about") && Catch::Contains("for batch 8 x length"));
   // A refused model leaves no run directory (nor its lock) behind.
   CHECK(fs::is_empty(dir.path));
@@ -362,13 +363,8 @@ TEST_CASE("training: the run directory is refused without --resume or --overwrit
     return text.str();
   };
   const std::string config = text_of(dir / "run/config.yaml");
-  const std::string huge = R"(
-model:
-  type: progressive_transformer
-  encoder: {num_layers: 1, num_heads: 2, hidden_size: 65536, ff_size: 64}
-  decoder: {num_layers: 1, num_heads: 2, hidden_size: 65536, ff_size: 64}
-)";
-  CHECK_THROWS_WITH(train(tiny_config(dir / "run", huge, t), over), Catch::Contains("the model needs about"));
+  CHECK_THROWS_WITH(train(tiny_config(dir / "run", kHugeModel, t), over),
+                    Catch::Contains("the model needs about"));
   CHECK_THROWS_WITH(train(tiny_config(dir / "run", kPtModel, t + "  stop_group: gating\n"), over),
                     Catch::Contains("key 'training.stop_group'"));
   for (const char* f : {"config.yaml", "2.ckpt", "latest.ckpt", "best.ckpt", "validations.jsonl"})

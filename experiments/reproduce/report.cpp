@@ -100,11 +100,11 @@ std::string joined(const std::set<std::string>& items) {
   return s.empty() ? "none yet" : s;
 }
 
-std::string signature(const Reproducer& rep, const Provenance& p) {
+std::string signature(const Reproducer& rep, const Provenance& p, bool control) {
   std::set<std::string> configs = p.configs;
   configs.insert(kEvaluatorConfig);
   configs.insert("synth_phoenix");
-  configs.insert("synth_phoenix_unique");
+  if (control) configs.insert("synth_phoenix_unique");
   std::string hashes;
   for (const auto& c : configs)
     hashes += (hashes.empty() ? "" : ", ") + c + "=" +
@@ -338,7 +338,7 @@ std::string pose_table(const Reproducer& rep, const TableSpec& t) {
     << "Scale " << rep.recipe().name << ": " << rep.recipe().summary << ".\n\n"
     << g.str() << "\n"
     << claim(t, ours) << "\n\n"
-    << signature(rep, prov);
+    << signature(rep, prov, t.control);
   return o.str();
 }
 
@@ -360,7 +360,7 @@ std::string deactivation_table(const Reproducer& rep) {
        "dev on "
     << kCorpus << ". Scale " << rep.recipe().name << ": " << rep.recipe().summary << ".\n\n";
   if (!r) {
-    o << "Not run yet.\n\n" << signature(rep, prov);
+    o << "Not run yet.\n\n" << signature(rep, prov, false);
     return o.str();
   }
   const json& d = (*r)["deactivation"];
@@ -381,7 +381,7 @@ std::string deactivation_table(const Reproducer& rep) {
        "is "
     << difference(mean_change) << " (" << drops << " of " << n << " removals lower it), which "
     << (mean_change < 0 ? "supports" : "contradicts") << " the claim that every primitive contributes.\n\n"
-    << signature(rep, prov);
+    << signature(rep, prov, false);
   return o.str();
 }
 

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -71,6 +72,15 @@ std::vector<std::vector<SentencePair>> source_sentences(const SynthConfig& cfg) 
       for (auto& p : split) p.gloss = clean_phoenix_gloss(p.gloss);
     return splits;
   }
+  // The sentences are the PHOENIX14T release's; a user without them is told how to make them.
+  for (const char* split : kSplits)
+    for (const char* ext : {".text", ".gloss"})
+      MOMP_REQUIRE(
+          std::filesystem::is_regular_file(cfg.source + "/" + split + ext), DataError,
+          "synth.source '" << cfg.source << "' has no " << split << ext << ": the " << cfg.corpus
+                           << " sentences come from the official PHOENIX14T release; make them with "
+                              "`momp import-phoenix RELEASE --out data/phoenix14t` and set synth.source "
+                              "to data/phoenix14t (README, Data and licences)");
   std::vector<std::vector<SentencePair>> out;
   for (const char* split : kSplits) {
     const std::string base = cfg.source + "/" + split;
