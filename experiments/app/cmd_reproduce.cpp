@@ -52,7 +52,12 @@ int run_reproduce(const ReproduceArgs& a) {
       if (rep.result(r)) continue;
       std::printf("momp reproduce: [%zu/%zu] %s\n", ++done, missing, r.name().c_str());
       std::fflush(stdout);
-      rep.ensure(r);
+      try {
+        rep.ensure(r);
+      } catch (const reproduce::TrainingInterrupted& e) {
+        std::fprintf(stderr, "momp reproduce: %s\n", e.what());
+        return e.exit_code;
+      }
     }
   }
   std::string all;
@@ -81,7 +86,7 @@ std::function<int()> setup_reproduce(CLI::App& sub) {
       ->required()
       ->check(CLI::IsMember({"table1", "table2", "table3", "table4", "table5", "deactivation", "all"}));
   sub.add_option("--scale", a->options.scale,
-                 "recipe: tiny (CI smoke), small (8 hours on 2 cores), full (the paper's)")
+                 "recipe: tiny (CI smoke), small (8 hours on 2 cores; the default), full (the paper's)")
       ->check(CLI::IsMember({"tiny", "small", "full"}));
   sub.add_option("--seeds", a->options.seeds,
                  "seeds of every row (default: the scale's: 3 for Tables 2, 4, 5)")

@@ -50,8 +50,26 @@ void train(Device& device, const ConfigNode& root, const std::string& run_dir, s
   Trainer trainer(device, root, o);
   const TrainResult r = trainer.run();
   if (r.exit_code() != 0)
-    throw Error(run_dir + ": training stopped by " + r.stop_reason +
-                " (its checkpoint is kept; run momp reproduce again to continue)");
+    throw TrainingInterrupted(run_dir + ": training stopped by " + r.stop_reason +
+                                  " (its checkpoint is kept; run momp reproduce again to continue)",
+                              r.exit_code());
+}
+
+/// The row or evaluator config `stem` with the scale's recipe applied: the corpus, the
+/// overrides, the seed and the run directory.
+ConfigNode scaled_config(const std::string& path, const std::vector<std::string>& overrides,
+                         const std::string& corpus_dir, const std::string& run_dir, int seed) {
+  ConfigNode root = ConfigNode::load_file(path);
+  if (!corpus_dir.empty())
+    for (const char* split : synth::kSplits)
+      root.apply_override(std::string("data.") + split + "=" + (fs::path(corpus_dir) / split).string());
+  for (const std::string& o : overrides) root.apply_override(o);
+  if (seed > 0) {
+    const long long base = root.section("training").get_integer("random_seed", 27, 0, 1LL << 40);
+    root.apply_override("training.random_seed=" + std::to_string(base + 1000LL * seed));
+  }
+  root.apply_override("training.model_dir=" + run_dir);
+  return root;
 }
 
 }  // namespace
@@ -181,23 +199,6 @@ std::string Reproducer::ensure_corpus(const std::string& corpus) {
                corpus.c_str(), sentences[0].size(), sentences[1].size(), sentences[2].size(), dir.c_str(),
                seconds_since(t0));
   return dir;
-}
-
-/// The row or evaluator config `stem` with the scale's recipe applied: the corpus, the
-/// overrides, the seed and the run directory.
-static ConfigNode scaled_config(const std::string& path, const std::vector<std::string>& overrides,
-                                const std::string& corpus_dir, const std::string& run_dir, int seed) {
-  ConfigNode root = ConfigNode::load_file(path);
-  if (!corpus_dir.empty())
-    for (const char* split : synth::kSplits)
-      root.apply_override(std::string("data.") + split + "=" + (fs::path(corpus_dir) / split).string());
-  for (const std::string& o : overrides) root.apply_override(o);
-  if (seed > 0) {
-    const long long base = root.section("training").get_integer("random_seed", 27, 0, 1LL << 40);
-    root.apply_override("training.random_seed=" + std::to_string(base + 1000LL * seed));
-  }
-  root.apply_override("training.model_dir=" + run_dir);
-  return root;
 }
 
 /// Results and runs of a user's own data (a row whose data: is not data/synth_phoenix/) go

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/device.hpp"
+#include "core/error.hpp"
 #include "experiments/reproduce/tables.hpp"
 
 namespace momp::reproduce {
@@ -21,6 +22,14 @@ namespace momp::reproduce {
 /// synth-phoenix-unique (every gloss its own primitives) for Tables 2 and 4.
 constexpr const char* kCorpus = "synth-phoenix";
 constexpr const char* kControlCorpus = "synth-phoenix-unique";
+
+/// A run's training was stopped by SIGINT or SIGTERM: its checkpoint is kept and the next
+/// `momp reproduce` continues it. exit_code is the trainer's (128 + the signal).
+class TrainingInterrupted : public Error {
+ public:
+  TrainingInterrupted(const std::string& what, int exit_code) : Error(what), exit_code(exit_code) {}
+  int exit_code;
+};
 
 struct ReproduceOptions {
   std::string scale = "small";
