@@ -159,7 +159,7 @@ Verdict compare(const Stat& a, const Stat& b) {
 const char* kDevB4 = "/scores/dev/gt/bt/bleu4";
 const char* kTestB4 = "/scores/test/gt/bt/bleu4";
 
-std::string claim(const TableSpec& t, const std::map<std::string, RowResults>& ours) {
+std::string claim(const Reproducer& rep, const TableSpec& t, const std::map<std::string, RowResults>& ours) {
   for (const TableRow& row : t.rows)
     if (!row.config.empty() && !ours.at(row.config).complete())
       return "Claim not judged yet: some of this table's runs have no result (the signature counts them).";
@@ -245,6 +245,22 @@ std::string claim(const TableSpec& t, const std::map<std::string, RowResults>& o
     o << " The paper's \"11% over the state of the art\" (test BLEU-4 13.30 against 11.68, +13.9%) is here "
       << difference(100.0 * (ref_test.mean - best_baseline_test) / best_baseline_test)
       << "% against our best baseline.";
+  if (t.id == "table5") {
+    // The paper's other claim: text to pose beats gloss to pose (test BLEU-4 13.30 against 12.67).
+    const RowResults g2p = row_results(rep, "momp_g2p", kCorpus);
+    if (g2p.complete()) {
+      const Stat g = g2p.of(kTestB4);
+      const Verdict v = compare(ref_test, g);
+      o << " The paper's text-to-pose MOMP is above its gloss-to-pose one on test BLEU-4 (13.30 against "
+           "12.67); "
+           "here "
+        << cell(ref_test) << " against " << cell(g) << ", which "
+        << (v == Verdict::above   ? "supports"
+            : v == Verdict::below ? "contradicts"
+                                  : "neither supports nor contradicts")
+        << " it.";
+    }
+  }
   return o.str();
 }
 
@@ -267,7 +283,7 @@ std::string pose_table(const Reproducer& rep, const TableSpec& t) {
     g.header.push_back(std::string(split) + " ROUGE-L");
   }
   for (const char* h :
-       {"free: dev / test BLEU-4", "dev DTW-MJE", "usage entropy", "max alpha", "NMI (chance)"})
+       {"free: dev / test BLEU-4", "dev DTW-MJE", "usage entropy", "sparsity (max alpha)", "NMI (chance)"})
     g.header.push_back(h);
   if (t.control) {
     g.header.push_back("control: dev / test BLEU-4");
@@ -337,7 +353,7 @@ std::string pose_table(const Reproducer& rep, const TableSpec& t) {
                   : "")
     << "Scale " << rep.recipe().name << ": " << rep.recipe().summary << ".\n\n"
     << g.str() << "\n"
-    << claim(t, ours) << "\n\n"
+    << claim(rep, t, ours) << "\n\n"
     << signature(rep, prov, t.control);
   return o.str();
 }
