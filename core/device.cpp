@@ -88,7 +88,8 @@ std::string DeviceInfo::summary() const {
   std::ostringstream os;
   os << name << " | " << platform << " | driver " << driver << " | " << compute_units
      << " CUs | max work-group " << max_work_group << " | " << (global_mem_bytes >> 20) << " MiB | fp64 "
-     << (fp64 ? "yes" : "no") << " | fp16 " << (fp16 ? "yes" : "no");
+     << (fp64 ? "yes" : "no") << " | fp16 " << (fp16 ? "yes" : "no") << " | " << tuning.gemm.str() << " ("
+     << tuning.source << ")";
   return os.str();
 }
 
@@ -187,6 +188,8 @@ DeviceInfo query_info(cl_platform_id p, cl_device_id d) {
   std::string ext = device_string(d, CL_DEVICE_EXTENSIONS);
   info.fp64 = ext.find("cl_khr_fp64") != std::string::npos;
   info.fp16 = ext.find("cl_khr_fp16") != std::string::npos;
+  // The tuning belongs to the device: a bad tuning file fails here, before any context exists.
+  info.tuning = resolve_tuning(info);
   return info;
 }
 
@@ -285,6 +288,11 @@ Device::Device(cl_platform_id platform, cl_device_id device)
   queue_ = clCreateCommandQueue(context_, device_, CL_QUEUE_PROFILING_ENABLE, &err);
   if (err != CL_SUCCESS) clReleaseContext(context_);
   MOMP_CL_CHECK(err);
+}
+
+void Device::set_tuning(const GemmTuning& gemm, const std::string& source) {
+  validate(gemm, "tuning " + source);
+  info_.tuning = DeviceTuning{gemm, source};
 }
 
 // Destructors log and never throw.

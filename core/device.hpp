@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "core/error.hpp"
+#include "core/gemm_tuning.hpp"
 
 namespace momp {
 
@@ -50,7 +51,9 @@ struct DeviceInfo {
   size_t max_work_group = 0;
   uint64_t global_mem_bytes = 0;
   bool fp64 = false, fp16 = false;
-  /// One line for logs and benchmark rows.
+  /// The kernels' tuning for this device and where it came from (core/gemm_tuning.hpp).
+  DeviceTuning tuning;
+  /// One line for logs, benchmark rows and result signatures, the tuning included.
   std::string summary() const;
 };
 
@@ -151,6 +154,9 @@ class Device : public std::enable_shared_from_this<Device> {
   Device& operator=(const Device&) = delete;
 
   const DeviceInfo& info() const { return info_; }
+  /// Replaces the tuning found when the device was opened (`momp tune` measuring candidates,
+  /// tests); ConfigError when a value is out of range. Kernels built afterwards use it.
+  void set_tuning(const GemmTuning& gemm, const std::string& source);
   cl_context context() const { return context_; }
   cl_command_queue queue() const { return queue_; }
   cl_device_id id() const { return device_; }

@@ -8,24 +8,24 @@
 namespace momp {
 namespace {
 
-// Register block per work-item (kernels/gemm.cl MR x 16*NV). 8 x 32 keeps 16 float16
-// accumulators plus 2 B vectors in the 32 AVX-512 registers and loads 10 values per 16 FMAs.
-constexpr size_t kMR = 8;
-constexpr size_t kKU = 8;
-
+// The register block, k-blocking and local sizes come from the device's tuning
+// (core/gemm_tuning.hpp, docs/tuning.md); the comments give the reasons measured on the
+// AVX-512 machine whose values are the shipped skylake-avx512 entry.
 struct GemmVariant {
+  size_t mr;    // rows per work-item
   size_t nv;    // float16 vectors per work-item
   bool edge;    // general bounds handling
   bool narrow;  // N < 16 * nv: clamped scalar B loads
 };
 
-// The k-blocked variant (long reductions) takes 8 x 48 blocks: a third fewer loads of A per FMA,
-// 5-10% faster on the weight-gradient shapes (24 accumulators still fit the 32 registers).
-GemmVariant choose_variant(size_t m, size_t n, bool k_blocked) {
+// The tuning's block (the k-blocked variant has its own: 8 x 48 on AVX-512 loads a third less of
+// A per FMA, 5-10% faster on the weight-gradient shapes), narrowed to the vectors N fills.
+GemmVariant choose_variant(const GemmTuning& t, size_t m, size_t n, bool k_blocked) {
   GemmVariant v{};
-  v.nv = k_blocked && n >= 48 ? 3 : n >= 32 ? 2 : 1;
+  v.mr = (size_t)(k_blocked ? t.mr_kblocked : t.mr);
+  v.nv = std::max<size_t>(1, std::min<size_t>(k_blocked ? t.nv_kblocked : t.nv, n / 16));
   v.narrow = n < 16 * v.nv;
-  v.edge = v.narrow || m % kMR != 0 || n % (16 * v.nv) != 0;
+  v.edge = v.narrow || m % v.mr != 0 || n % (16 * v.nv) != 0;
   return v;
 }
 
@@ -33,27 +33,38 @@ GemmVariant choose_variant(size_t m, size_t n, bool k_blocked) {
 // dW = dy^T x reduces over all B*T rows): without it each work-item walks A and B down
 // thousands of rows with a large stride and the cache reuse between work-items is lost (0.4x of
 // OpenBLAS at K = 4096). The barrier costs ~15% at K = 256, so short reductions go without.
-size_t k_block(bool trans_a, size_t k) { return trans_a && k >= 1024 ? 256 : 0; }
+size_t k_block(const GemmTuning& t, bool trans_a, size_t k) {
+  return t.kc > 0 && trans_a && k >= (size_t)t.kc_from_k ? (size_t)t.kc : 0;
+}
 
 // Local sizes from a small fixed set (PoCL compiles once per local size: docs/kernels.md, PoCL
-// performance notes): dimension 0 walks up to 8 column blocks of one row block, so the MR rows
-// of A stay in L1 while B streams from L2; dimension 1 takes 8 row blocks, halved until there are
-// at least 4 work-groups for PoCL's threads. With k-blocking a taller group reuses its block of B
-// more often, but the work-groups are few (the outputs are weight-sized), so dimension 1 is the one
-// of 8, 16, 32 that minimises the busiest compute unit's work: ceil(groups / units) * rows of
-// blocks per group (151 x 512 outputs: one group of 19 row blocks beat three of 8 by 0.88 to 0.70
-// of OpenBLAS).
-Range gemm_local(size_t col_blocks, size_t row_blocks, bool k_blocked, size_t units) {
-  size_t l0 = col_blocks >= 8 ? 8 : col_blocks >= 4 ? 4 : col_blocks >= 2 ? 2 : 1;
+// performance notes): dimension 0 walks up to local_cols (8) column blocks of one row block, so
+// the MR rows of A stay in L1 while B streams from L2; dimension 1 takes local_rows (8) row
+// blocks, halved until there are at least 4 work-groups for PoCL's threads. With k-blocking a
+// taller group reuses its block of B more often, but the work-groups are few (the outputs are
+// weight-sized), so dimension 1 is the one of 8, 16, 32 that minimises the busiest compute
+// unit's work: ceil(groups / units) * rows of blocks per group (151 x 512 outputs: one group of
+// 19 row blocks beat three of 8 by 0.88 to 0.70 of OpenBLAS). Both are then halved to fit the
+// device's work-group limit (a no-op on PoCL's 4096).
+Range gemm_local(const GemmTuning& t, size_t col_blocks, size_t row_blocks, bool k_blocked, size_t units,
+                 size_t max_group) {
+  size_t l0 = 1;
+  while (l0 * 2 <= std::min<size_t>(col_blocks, t.local_cols)) l0 *= 2;
   auto groups = [&](size_t l1) { return ((col_blocks + l0 - 1) / l0) * ((row_blocks + l1 - 1) / l1); };
-  size_t l1 = 8;
+  size_t l1 = k_blocked ? 8 : (size_t)t.local_rows;
   if (k_blocked) {
     auto cost = [&](size_t c) { return (groups(c) + units - 1) / units * std::min(c, row_blocks); };
     for (size_t c : {16, 32})
       if (cost(c) < cost(l1) || (c == 16 && cost(c) == cost(l1))) l1 = c;
-    return Range(l0, l1, 1);
+  } else {
+    while (groups(l1) < 4 && (l1 > 1 || l0 > 1)) {
+      if (l1 > 1)
+        l1 /= 2;
+      else
+        l0 /= 2;
+    }
   }
-  while (groups(l1) < 4 && (l1 > 1 || l0 > 1)) {
+  while (l0 * l1 > std::max<size_t>(1, max_group)) {
     if (l1 > 1)
       l1 /= 2;
     else
@@ -126,23 +137,25 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
     b_used = scratch;
   }
 
-  const size_t kc = k_block(s.trans_a, s.k);
-  const GemmVariant v = choose_variant(s.m, s.n, kc > 0);
+  const GemmTuning& tuning = dev.info().tuning.gemm;
+  const size_t kc = k_block(tuning, s.trans_a, s.k);
+  const GemmVariant v = choose_variant(tuning, s.m, s.n, kc > 0);
   KernelOptions opts;
-  opts.def("MR", (long)kMR)
+  opts.def("MR", (long)v.mr)
       .def("NV", (long)v.nv)
-      .def("KU", (long)kKU)
+      .def("KU", (long)tuning.ku)
       .def("TA", s.trans_a ? 1 : 0)
       .def("EDGE", v.edge ? 1 : 0)
       .def("NARROW", v.narrow ? 1 : 0)
       .def("KC", (long)kc);
   Kernel k = dev.kernel("gemm", "gemm", opts);
   const size_t col_blocks = (s.n + 16 * v.nv - 1) / (16 * v.nv);
-  const size_t row_blocks = (s.m + kMR - 1) / kMR;
+  const size_t row_blocks = (s.m + v.mr - 1) / v.mr;
   const Tensor& bias_t = bias.defined() ? bias : c;  // any valid buffer when there is no bias
   k.launch(Range(col_blocks, row_blocks, batches),
-           gemm_local(col_blocks, row_blocks, kc > 0, std::max(1u, dev.info().compute_units)), (unsigned)s.m,
-           (unsigned)s.n, (unsigned)s.k, s.alpha, s.beta, (unsigned)inner, a, (uint64_t)s.a.ld,
+           gemm_local(tuning, col_blocks, row_blocks, kc > 0, std::max(1u, dev.info().compute_units),
+                      dev.info().max_work_group),
+           (unsigned)s.m, (unsigned)s.n, (unsigned)s.k, s.alpha, s.beta, (unsigned)inner, a, (uint64_t)s.a.ld,
            (uint64_t)s.a.stride_outer, (uint64_t)s.a.stride_inner, b_used, (uint64_t)b_op.ld,
            (uint64_t)b_op.stride_outer, (uint64_t)b_op.stride_inner, c, (uint64_t)s.c.ld,
            (uint64_t)s.c.stride_outer, (uint64_t)s.c.stride_inner, (unsigned)(bias.defined() ? 1 : 0), bias_t,

@@ -19,6 +19,8 @@ std::function<int()> setup_devices(CLI::App&) {
         std::printf("    type %s | %u compute units | max work-group %zu | %llu MiB | driver %s | %s\n",
                     i.is_cpu ? "CPU" : "accelerator", i.compute_units, i.max_work_group,
                     (unsigned long long)(i.global_mem_bytes >> 20), i.driver.c_str(), i.version.c_str());
+        std::printf("    tuning %s (%s), key \"%s\"\n", i.tuning.gemm.str().c_str(), i.tuning.source.c_str(),
+                    tuning_key(i).c_str());
       }
     }
     std::printf("select with --device P:D, --device <name substring>, or MOMP_DEVICE\n");
