@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "core/atomic_output.hpp"
+#include "core/checkpoint.hpp"
 #include "core/error.hpp"
 #include "core/source_dir.hpp"
 #include "experiments/reproduce/report.hpp"
@@ -182,4 +183,35 @@ TEST_CASE("reproduce: the config hashes in the README's signatures are those of 
     INFO("configs/tables/" << stem << ".yaml");
     CHECK(file_hash(root + "/configs/tables/" + stem + ".yaml").substr(0, 12) == hash);
   }
+}
+
+// The committed evaluator package (docs/reproduce.md, The evaluator): used as it is while its
+// weights are the ones its result records, an error naming it when they are not.
+TEST_CASE("reproduce: a committed evaluator is scored with as it is, and a changed one is refused",
+          "[reproduce]") {
+  TempDir dir("reproduce-evaluator");
+  ReproduceOptions o = options(dir, "small", kTableConfigs);
+  o.work_dir = dir / "work";
+  Reproducer rep(test_device(), o);
+  const std::string package = rep.evaluator_package_dir(kCorpus);
+  CHECK(package == (fs::path(dir / "results") / "small" / "synth-phoenix" / "bt_eval").string());
+  fs::create_directories(package);
+  const std::string ckpt = package + "/best.ckpt";
+  auto write_ckpt = [&](float w, bool with_moments, const std::string& note) {
+    std::vector<NamedTensor> t = {{"model.a.weight", {2, 2}, {1, 2, 3, w}}, {"model.b.bias", {3}, {0, 1, 0}}};
+    if (with_moments) t.push_back({"optim.main.m.a.weight", {2, 2}, {0, 0, 0, 0}});
+    write_safetensors(ckpt, t, {{"note", note}});
+  };
+  // The hash covers the model tensors: not the moments, not the metadata.
+  write_ckpt(4, true, "a full checkpoint");
+  const std::string full = weights_hash(ckpt);
+  write_ckpt(4, false, "the package's copy");
+  CHECK(weights_hash(ckpt) == full);
+  write_file_atomic(rep.evaluator_result_path(kCorpus),
+                    json{{"key", rep.evaluator_key(kCorpus)}, {"weights", full}}.dump());
+  CHECK(rep.ensure_evaluator(kCorpus) == package);
+  CHECK_FALSE(fs::exists(o.work_dir));  // nothing trained, no corpus rendered
+  write_ckpt(5, false, "the package's copy");
+  CHECK(weights_hash(ckpt) != full);
+  CHECK_THROWS_WITH(rep.ensure_evaluator(kCorpus), Catch::Contains(ckpt) && Catch::Contains("remove both"));
 }

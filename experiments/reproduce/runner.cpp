@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "core/atomic_output.hpp"
+#include "core/checkpoint.hpp"
 #include "core/config.hpp"
 #include "core/error.hpp"
 #include "core/kernel_source.hpp"
@@ -72,6 +73,22 @@ ConfigNode scaled_config(const std::string& path, const std::vector<std::string>
   return root;
 }
 
+/// Writes the evaluator trained in `run_dir` as `package`: what load_trained_translator reads
+/// (config.yaml, the vocabularies) and best.ckpt with the model tensors only (the Adam moments
+/// are two thirds of a checkpoint and no reader of the package needs them). One-shot: the
+/// package appears whole or not at all.
+void export_evaluator(const std::string& run_dir, const std::string& package) {
+  OneShotOutputDir out(package, true, "evaluator");
+  for (const char* name : {"config.yaml", "src_vocab.txt", "gloss_vocab.txt"})
+    fs::copy_file(fs::path(run_dir) / name, out.path(name));
+  const SafetensorsFile best((fs::path(run_dir) / "best.ckpt").string());
+  std::vector<NamedTensor> tensors;
+  for (const std::string& name : best.names())
+    if (name.rfind("model.", 0) == 0) tensors.push_back({name, best.shape(name), best.read(name)});
+  write_safetensors(out.path("best.ckpt"), tensors, best.metadata());
+  out.commit();
+}
+
 }  // namespace
 
 std::string file_hash(const std::string& path) {
@@ -81,6 +98,21 @@ std::string file_hash(const std::string& path) {
   bytes << in.rdbuf();
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)fnv1a(bytes.str()));
+  return hex;
+}
+
+std::string weights_hash(const std::string& checkpoint) {
+  const SafetensorsFile file(checkpoint);
+  std::string bytes;
+  for (const std::string& name : file.names()) {
+    if (name.rfind("model.", 0) != 0) continue;
+    bytes += name;
+    for (size_t d : file.shape(name)) bytes += ":" + std::to_string(d);
+    const std::vector<float> values = file.read(name);
+    bytes.append(reinterpret_cast<const char*>(values.data()), values.size() * sizeof(float));
+  }
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)fnv1a(bytes));
   return hex;
 }
 
@@ -231,33 +263,48 @@ std::optional<json> Reproducer::evaluator_result(const std::string& corpus) cons
   return j;
 }
 
+std::string Reproducer::evaluator_package_dir(const std::string& corpus) const {
+  return (fs::path(evaluator_result_path(corpus)).parent_path() / kEvaluatorConfig).string();
+}
+
 std::string Reproducer::ensure_evaluator(const std::string& corpus) {
   const std::string path = config_path(kEvaluatorConfig);
   const bool synth_data = on_synth_data(ConfigNode::load_file(path));
   const std::string label = corpus_label(corpus, kEvaluatorConfig);
+  const std::string package = evaluator_package_dir(corpus);
+  const std::string package_ckpt = (fs::path(package) / "best.ckpt").string();
+  const std::optional<json> previous = evaluator_result(corpus);
+  // The committed evaluator: every sitting, on every machine, scores with these weights.
+  if (previous && previous->contains("weights") && fs::exists(package_ckpt)) {
+    if (weights_hash(package_ckpt) != (*previous)["weights"].get<std::string>())
+      throw Error(package_ckpt + ": its weights are not the ones " + evaluator_result_path(corpus) +
+                  " records; remove both to train the evaluator again (and the rows it scored)");
+    return package;
+  }
+
   const std::string run_dir = (fs::path(options_.work_dir) / recipe_.name / label /
                                (std::string(kEvaluatorConfig) + "-" + short_hash(file_hash(path)) + "-v" +
                                 std::to_string(recipe_.version)))
                                   .string();
   const std::string result_file = evaluator_result_path(corpus);
-  const json key = evaluator_key(corpus);
-  if (fs::exists(fs::path(run_dir) / "best.ckpt") && evaluator_result(corpus)) return run_dir;
-
   const auto t0 = std::chrono::steady_clock::now();
   const ConfigNode root =
       scaled_config(path, recipe_.evaluator_overrides, synth_data ? ensure_corpus(corpus) : "", run_dir, 0);
   std::fprintf(options_.log, "reproduce: training the back-translation evaluator for %s (%s scale)\n",
                label.c_str(), recipe_.name.c_str());
+  // A result without its package (an older momp) whose finished run is still here: the training
+  // it timed is the one continued (at once) below.
+  const bool finished_before = previous && fs::exists(fs::path(run_dir) / "latest.ckpt");
   train(device_, root, run_dir, options_.log);
-  const double train_seconds = seconds_since(t0);
+  const double train_seconds =
+      finished_before ? previous->value("train_seconds", seconds_since(t0)) : seconds_since(t0);
   // Its reading of the ground truth: the ceiling each table prints, and the floor's test.
   TrainedTranslator bt = load_trained_translator(device_, run_dir);
   const DataConfig data = DataConfig::from_config(root);
-  json out = {{"key", key},
-              {"checkpoint", fs::path(bt.checkpoint).filename().string()},
-              {"commit", source_commit()},
-              {"device", device_.info().summary()},
-              {"train_seconds", train_seconds}};
+  json out = {
+      {"key", evaluator_key(corpus)},           {"checkpoint", fs::path(bt.checkpoint).filename().string()},
+      {"weights", weights_hash(bt.checkpoint)}, {"commit", source_commit()},
+      {"device", device_.info().summary()},     {"train_seconds", train_seconds}};
   for (const char* split_name : {"dev", "test"}) {
     const Split split = data.load(split_name);
     out[split_name] =
@@ -265,8 +312,6 @@ std::string Reproducer::ensure_evaluator(const std::string& corpus) {
             .to_json();
   }
   out["seconds"] = seconds_since(t0);
-  fs::create_directories(fs::path(result_file).parent_path());
-  write_file_atomic(result_file, out.dump(2) + "\n");
   const double ceiling = out["dev"]["bleu4"].get<double>();
   std::fprintf(options_.log,
                "reproduce: evaluator %s reads the ground-truth dev poses at BLEU-4 %.2f (%.0f s)\n",
@@ -275,7 +320,13 @@ std::string Reproducer::ensure_evaluator(const std::string& corpus) {
     throw Error(run_dir + ": the back-translation evaluator reads the ground-truth dev poses at BLEU-4 " +
                 std::to_string(ceiling) + ", below the " + recipe_.name + " scale's floor " +
                 std::to_string(recipe_.bleu4_floor) + ": its scores would not support a table");
-  return run_dir;
+  // The package first: a result names weights only once they are in place beside it.
+  fs::create_directories(fs::path(result_file).parent_path());
+  export_evaluator(run_dir, package);
+  write_file_atomic(result_file, out.dump(2) + "\n");
+  std::fprintf(options_.log, "reproduce: evaluator %s written beside %s\n", package.c_str(),
+               result_file.c_str());
+  return package;
 }
 
 json Reproducer::ensure(const RunSpec& run) {
@@ -308,6 +359,7 @@ json Reproducer::ensure(const RunSpec& run) {
               {"step", m.state.value("step", 0)},
               {"checkpoint", fs::path(m.checkpoint).filename().string()},
               {"evaluator", fs::path(bt.run_dir).filename().string()},
+              {"evaluator_weights", weights_hash(bt.checkpoint)},
               {"commit", source_commit()},
               {"device", device_.info().summary()}};
   const Split dev = data.load("dev");

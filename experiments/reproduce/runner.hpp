@@ -44,6 +44,10 @@ struct ReproduceOptions {
 /// naming the file when it cannot be read.
 std::string file_hash(const std::string& path);
 
+/// FNV-1a 64 over a checkpoint's model tensors (names, shapes, values; not the Adam moments or
+/// the metadata), 16 hex digits: the identity of an evaluator's weights.
+std::string weights_hash(const std::string& checkpoint);
+
 /// One run of a table.
 struct RunSpec {
   std::string config;         ///< row file stem under configs/tables/
@@ -81,14 +85,24 @@ class Reproducer {
   /// wall time (kept in the result file, out of the tables).
   nlohmann::json ensure(const RunSpec& run);
 
+  /// The evaluator's directory: the committed package evaluator_package_dir() when the result
+  /// beside it records its weights (checked: an Error when they differ), else the evaluator is
+  /// trained (or continued) under the work directory, scored on the ground truth, and written
+  /// there with its result. Committed, it scores every later row on any machine with the same
+  /// weights, and no later sitting retrains it.
+  std::string ensure_evaluator(const std::string& corpus);
+  nlohmann::json evaluator_key(const std::string& corpus) const;
+  /// <results>/<scale>/<corpus>/bt_eval.json
+  std::string evaluator_result_path(const std::string& corpus) const;
+  /// <results>/<scale>/<corpus>/bt_eval/: config.yaml, the vocabularies and best.ckpt (the
+  /// model tensors only), what load_trained_translator reads.
+  std::string evaluator_package_dir(const std::string& corpus) const;
+
  private:
-  std::string ensure_corpus(const std::string& corpus);     ///< the directory holding train/dev/test.*
-  std::string ensure_evaluator(const std::string& corpus);  ///< the evaluator's run directory
+  std::string ensure_corpus(const std::string& corpus);  ///< the directory holding train/dev/test.*
   std::string config_path(const std::string& stem) const;
   std::string corpus_config(const std::string& corpus) const;
   std::string corpus_label(const std::string& corpus, const std::string& config) const;
-  nlohmann::json evaluator_key(const std::string& corpus) const;
-  std::string evaluator_result_path(const std::string& corpus) const;
 
   Device& device_;
   ReproduceOptions options_;
