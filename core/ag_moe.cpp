@@ -106,18 +106,19 @@ Var grouped_layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bia
                                                   << "] for gain " << shape_str(gain.shape()));
   Device& d = tape.device();
   const size_t rows = x.value().numel() / (G * C), n = rows * G * C;
-  Tensor ones = Tensor::empty(d, {C}), zeros = Tensor::zeros(d, {C});
-  ones.fill(1.0f);
-  Tensor xhat = Tensor::empty(d, {rows * G, C});
+  // One launch: normalise and apply each group's affine; xhat (gain's gradient) only when a
+  // backward will read it.
+  const bool backward = tape.needs_grad({&x, &gain, &bias});
   Tensor mean = Tensor::empty(d, {rows * G}), rstd = Tensor::empty(d, {rows * G});
-  layer_norm(x.value().view({rows * G, C}), ones, zeros, eps, xhat, mean, rstd);
   Tensor y = Tensor::empty(d, x.shape());
-  if (n)
-    d.kernel("moe", "affine_forward")
-        .launch(items(n), kLocal, (unsigned)n, (unsigned)(G * C), xhat, gain.value(), bias.value(), y);
+  Tensor xhat = backward ? Tensor::empty(d, {rows * G, C}) : Tensor();
+  layer_norm_grouped(x.value().view({rows * G, C}), gain.value(), bias.value(), eps, y.view({rows * G, C}),
+                     mean, rstd, xhat);
 
   Var out = make_output(tape, y, {&x, &gain, &bias});
-  if (out.requires_grad())
+  if (out.requires_grad()) {
+    Tensor ones = Tensor::empty(d, {C});
+    ones.fill(1.0f);
     tape.record([x, gain, bias, out, ones, xhat, mean, rstd, rows, G, C, n] {
       Device& dev = out.value().device();
       Tensor dy = out.grad();
@@ -141,6 +142,7 @@ Var grouped_layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bia
         layer_norm_backward(x.value().view({rows * G, C}), ones, mean, rstd, dxhat, g);
       }
     });
+  }
   return out;
 }
 

@@ -8,6 +8,16 @@
 namespace momp {
 namespace {
 
+// gemm_nt_rows (kernels/gemm.cl) takes op(A) = A times op(B) = B^T up to this many rows, in
+// blocks of SR = 8 rows per work-item: a decoding step's Linear layers (M = the batch).
+constexpr size_t kNtRowsMax = 32, kNtRowBlock = 8;
+
+size_t round_up_pow2(size_t n) {
+  size_t p = 1;
+  while (p < n) p *= 2;
+  return p;
+}
+
 // The register block, k-blocking and local sizes come from the device's tuning
 // (core/gemm_tuning.hpp, docs/tuning.md); the comments give the reasons measured on the
 // AVX-512 machine whose values are the shipped skylake-avx512 entry.
@@ -116,6 +126,20 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
 
   Device& dev = c.device();
   const size_t batches = outer * inner;
+
+  // Few rows times B^T (a decoding step's Linear layers): dot products along k, no transpose.
+  if (s.trans_b && !s.trans_a && s.m <= kNtRowsMax) {
+    const Tensor& bias_t = bias.defined() ? bias : c;  // any valid buffer when there is no bias
+    dev.kernel("gemm", "gemm_nt_rows")
+        .launch(Range(s.n, (s.m + kNtRowBlock - 1) / kNtRowBlock, batches),
+                Range(std::min<size_t>(64, round_up_pow2(s.n)), 1, 1), (unsigned)s.m, (unsigned)s.n,
+                (unsigned)s.k, s.alpha, s.beta, (unsigned)inner, a, (uint64_t)s.a.ld,
+                (uint64_t)s.a.stride_outer, (uint64_t)s.a.stride_inner, b, (uint64_t)s.b.ld,
+                (uint64_t)s.b.stride_outer, (uint64_t)s.b.stride_inner, c, (uint64_t)s.c.ld,
+                (uint64_t)s.c.stride_outer, (uint64_t)s.c.stride_inner, (unsigned)(bias.defined() ? 1 : 0),
+                bias_t, (uint64_t)s.bias.stride_outer, (uint64_t)s.bias.stride_inner);
+    return;
+  }
 
   // op(B) = B^T: transpose into scratch [distinct outer, distinct inner, K, N] first, so the
   // main kernel always reads B rows as vectors. The scratch returns to the pool when this

@@ -36,7 +36,29 @@ void layer_norm(const Tensor& x, const Tensor& gain, const Tensor& bias, float e
   MOMP_REQUIRE(eps >= 0, ShapeError, "layer_norm: eps " << eps << " is negative");
   if (r.rows == 0) return;
   ln_kernel(x.device(), "layer_norm_forward")
-      .launch(r.rows, kLocal, (unsigned)r.rows, (unsigned)r.cols, eps, x, gain, bias, y, mean, rstd);
+      .launch(r.rows, kLocal, (unsigned)r.rows, (unsigned)r.cols, 1u, eps, x, gain, bias, y, mean, rstd, 0u,
+              y);
+}
+
+void layer_norm_grouped(const Tensor& x, const Tensor& gain, const Tensor& bias, float eps, const Tensor& y,
+                        const Tensor& mean, const Tensor& rstd, const Tensor& xhat) {
+  MOMP_REQUIRE(gain.rank() == 2 && gain.shape()[0] > 0 && gain.shape()[1] > 0, ShapeError,
+               "layer_norm_grouped: gain has shape " << shape_str(gain.shape()) << ", expected [G, C]");
+  const size_t G = gain.shape()[0], C = gain.shape()[1];
+  check_shape("layer_norm_grouped", "bias", bias, {G, C});
+  MOMP_REQUIRE(x.rank() >= 1 && x.shape().back() == C && (x.numel() / C) % G == 0, ShapeError,
+               "layer_norm_grouped: x has shape " << shape_str(x.shape()) << ", expected [..., C = " << C
+                                                  << "] with a multiple of " << G << " rows");
+  const size_t rows = x.numel() / C;
+  check_shape("layer_norm_grouped", "y", y, x.shape());
+  check_shape("layer_norm_grouped", "mean", mean, {rows});
+  check_shape("layer_norm_grouped", "rstd", rstd, {rows});
+  if (xhat.defined()) check_shape("layer_norm_grouped", "xhat", xhat, x.shape());
+  MOMP_REQUIRE(eps >= 0, ShapeError, "layer_norm_grouped: eps " << eps << " is negative");
+  if (rows == 0) return;
+  ln_kernel(x.device(), "layer_norm_forward")
+      .launch(rows, kLocal, (unsigned)rows, (unsigned)C, (unsigned)G, eps, x, gain, bias, y, mean, rstd,
+              xhat.defined() ? 1u : 0u, xhat.defined() ? xhat : y);
 }
 
 void layer_norm_backward(const Tensor& x, const Tensor& gain, const Tensor& mean, const Tensor& rstd,

@@ -13,6 +13,13 @@ constexpr float kLayerNormEps = 1e-6f;
 void layer_norm(const Tensor& x, const Tensor& gain, const Tensor& bias, float eps, const Tensor& y,
                 const Tensor& mean, const Tensor& rstd);
 
+/// The layer norm of each row of x [rows, C] (any leading shape) with gain and bias [G, C]:
+/// row r uses gain[r % G], so x [N, G, C] normalises each group with its own affine (the
+/// mixture's grouped networks, core/ag_moe.hpp) in one launch. `xhat`, when defined (the shape
+/// of x), also gets (x - mean) * rstd. G = 1 gives layer_norm's bits.
+void layer_norm_grouped(const Tensor& x, const Tensor& gain, const Tensor& bias, float eps, const Tensor& y,
+                        const Tensor& mean, const Tensor& rstd, const Tensor& xhat = Tensor());
+
 /// Gradient outputs of layer_norm_backward: each written as beta * old + new, skipped when
 /// undefined (beta 0 never reads the old value).
 struct LayerNormGrads {

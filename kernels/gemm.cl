@@ -17,7 +17,8 @@
 //             (overlapping its neighbour) and stores only its own elements
 //   NARROW 1 when N < 16*NV (with EDGE): B is read with clamped scalar loads
 //   KC     0, or k-block size: a barrier after every KC steps keeps a work-group in step
-// op(B) is always B stored [K, N] (row stride ldb); the host transposes B for trans_b.
+// op(B) is always B stored [K, N] (row stride ldb); the host transposes B for trans_b, except
+// for few rows of A, which gemm_nt_rows below multiplies without the transpose.
 // A GPU wants a different shape: float4 vectors, 16x16 work-groups and A/B tiles in __local
 // memory (coalesced loads); none of that helps PoCL, which is why it is not here.
 #include "common.h"
@@ -218,6 +219,52 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
       if (has_bias) y += vload16(v, bias + ne);
       vstore16(y, v, Cr);
     }
+  }
+}
+
+// Few rows with op(B) = B^T (a decoding step's Linear: x [M, K] times W [N, K]^T with M the
+// batch): dot products of A's and B's rows, both read along k, so B needs no transpose (which
+// for such an M costs more than the product, and a launch). Work-item (n, row block, z):
+// C[m, n] for the SR rows of its block; each dot product is float8 partial sums over k, summed
+// in a fixed tree, then the scalar tail: the same order on every run. The epilogue is gemm's.
+#define SR 8
+__kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float alpha, const float beta,
+                           const uint inner_count,
+                           CTENSOR(float, a), const ulong lda, const ulong a_so, const ulong a_si,
+                           CTENSOR(float, b), const ulong ldb, const ulong b_so, const ulong b_si,
+                           TENSOR(float, c), const ulong ldc, const ulong c_so, const ulong c_si,
+                           const uint has_bias, CTENSOR(float, bias), const ulong bias_so,
+                           const ulong bias_si) {
+  const uint n = get_global_id(0);
+  const uint m0 = get_global_id(1) * SR;
+  if (n >= N || m0 >= M) return;
+  const uint z = get_global_id(2);
+  const ulong zo = z / inner_count, zi = z % inner_count;
+  __global const float* A = AT(a) + zo * a_so + zi * a_si + (ulong)m0 * lda;
+  __global const float* Bn = AT(b) + zo * b_so + zi * b_si + (ulong)n * ldb;
+  const uint rows = min((uint)SR, M - m0);
+  float8 acc[SR];
+#pragma unroll
+  for (int r = 0; r < SR; ++r) acc[r] = (float8)(0.0f);
+  const uint k8 = K / 8 * 8;
+  for (uint k = 0; k < k8; k += 8) {
+    const float8 bv = vload8(0, Bn + k);
+#pragma unroll
+    for (int r = 0; r < SR; ++r)
+      if ((uint)r < rows) acc[r] += vload8(0, A + (ulong)r * lda + k) * bv;
+  }
+  __global float* C = AT(c) + zo * c_so + zi * c_si;
+  __global const float* bias = AT(bias) + zo * bias_so + zi * bias_si;
+  for (uint r = 0; r < rows; ++r) {
+    const float4 h4 = acc[r].lo + acc[r].hi;
+    const float2 h2 = h4.lo + h4.hi;
+    float sum = h2.x + h2.y;
+    for (uint k = k8; k < K; ++k) sum += A[(ulong)r * lda + k] * Bn[k];
+    __global float* Cr = C + (ulong)(m0 + r) * ldc + n;
+    float y = alpha * sum;
+    if (beta != 0.0f) y += beta * *Cr;  // beta == 0 never reads C
+    if (has_bias) y += bias[n];
+    *Cr = y;
   }
 }
 

@@ -10,15 +10,21 @@
 #include "common.h"
 #include "vec.h"
 
-__kernel void layer_norm_forward(const uint rows, const uint cols, const float eps,
+// Row r uses gain and bias row r % groups: groups = 1 is the plain layer norm; groups = G
+// normalises [rows / G, G, C] per group with each group's own gain and bias (the mixture's
+// grouped networks) in the same launch. With write_xhat, xhat gets (x - mean) * rstd too (the
+// grouped backward's dgain reads it).
+__kernel void layer_norm_forward(const uint rows, const uint cols, const uint groups, const float eps,
                                  CTENSOR(float, x), CTENSOR(float, gain), CTENSOR(float, bias),
-                                 TENSOR(float, y), TENSOR(float, mean), TENSOR(float, rstd)) {
+                                 TENSOR(float, y), TENSOR(float, mean), TENSOR(float, rstd),
+                                 const uint write_xhat, TENSOR(float, xhat)) {
   const uint r = get_global_id(0);
   if (r >= rows) return;
   __global const float* xr = AT(x) + (ulong)r * cols;
   __global float* yr = AT(y) + (ulong)r * cols;
-  __global const float* g = AT(gain);
-  __global const float* b = AT(bias);
+  __global float* hr = AT(xhat) + (ulong)r * cols;
+  __global const float* g = AT(gain) + (ulong)(r % groups) * cols;
+  __global const float* b = AT(bias) + (ulong)(r % groups) * cols;
   const uint nv = cols / VW * VW;
   floatV sv = (floatV)(0.0f);
   float st = 0.0f;
@@ -33,15 +39,20 @@ __kernel void layer_norm_forward(const uint rows, const uint cols, const float e
   }
   for (uint c = nv; c < cols; ++c) st += (xr[c] - m) * (xr[c] - m);
   const float rs = 1.0f / sqrt((hsumV(sv) + st) / (float)cols + eps);
-  for (uint c = 0; c < nv; c += VW)
-    vstoreV((vloadV(0, xr + c) - m) * rs * vloadV(0, g + c) + vloadV(0, b + c), 0, yr + c);
-  for (uint c = nv; c < cols; ++c) yr[c] = (xr[c] - m) * rs * g[c] + b[c];
+  for (uint c = 0; c < nv; c += VW) {
+    const floatV h = (vloadV(0, xr + c) - m) * rs;
+    vstoreV(h * vloadV(0, g + c) + vloadV(0, b + c), 0, yr + c);
+    if (write_xhat) vstoreV(h, 0, hr + c);
+  }
+  for (uint c = nv; c < cols; ++c) {
+    const float h = (xr[c] - m) * rs;
+    yr[c] = h * g[c] + b[c];
+    if (write_xhat) hr[c] = h;
+  }
   AT(mean)[r] = m;
   AT(rstd)[r] = rs;
 }
 
-// dx = beta * dx + rstd * (g - mean_c(g) - xhat * mean_c(g * xhat)), g = dy * gain,
-// xhat = (x - mean) * rstd.
 __kernel void layer_norm_backward_dx(const uint rows, const uint cols, CTENSOR(float, x),
                                      CTENSOR(float, gain), CTENSOR(float, mean),
                                      CTENSOR(float, rstd), CTENSOR(float, dy), const float beta,

@@ -1,5 +1,5 @@
-// Mixture of motion primitives (core/ag_moe.hpp, docs/moe.md): the per-group affine of the
-// grouped layer norm, the soft blend and hard selection of expert frames with their backwards,
+// Mixture of motion primitives (core/ag_moe.hpp, docs/moe.md): the affine backward of the
+// grouped layer norm (its forward is kernels/layer_norm.cl's, groups > 1), the soft blend and hard selection of expert frames with their backwards,
 // the per-frame expert choice (Philox sample or argmax), the uniform share of the blend weights,
 // logit masking, and the balance and variance losses on alpha. Expert outputs are [R, K, F]
 // (row r = one frame), alpha [R, K].
@@ -13,19 +13,6 @@
 #define PER_ITEM 16
 #define FOR_ITEMS(i, n)                                                                    \
   for (uint i = get_global_id(0) * PER_ITEM, i##_end = min(i + PER_ITEM, (uint)(n)); i < i##_end; ++i)
-
-// y[i] = x[i] * g[i % n_cols] + b[i % n_cols] (gain and bias over the flattened groups).
-__kernel void affine_forward(const uint n, const uint n_cols, CTENSOR(float, x), CTENSOR(float, g),
-                             CTENSOR(float, b), TENSOR(float, y)) {
-  const uint base = get_global_id(0) * PER_ITEM;
-  if (base >= n) return;
-  const uint end = min(base + PER_ITEM, n);
-  uint c = base % n_cols;  // one division per work-item, then a wrapping counter
-  for (uint i = base; i < end; ++i) {
-    AT(y)[i] = AT(x)[i] * AT(g)[c] + AT(b)[c];
-    if (++c == n_cols) c = 0;
-  }
-}
 
 // dx = beta * dx + dy * g.
 __kernel void affine_backward_x(const uint n, const uint n_cols, CTENSOR(float, dy),
