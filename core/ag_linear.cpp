@@ -1,10 +1,26 @@
 #include "core/ag_linear.hpp"
 
+#include "core/basic_ops.hpp"
 #include "core/gemm.hpp"
 
 namespace momp {
 
-Var linear(Tape& tape, const Var& x, const Var& w, const Var* bias) {
+Tensor linear_epilogue_backward(const Var& out, const Var& residual, bool relu, size_t rows, size_t cols) {
+  Tensor dz = out.grad().view({rows, cols});
+  if (relu) {
+    Tensor masked = Tensor::empty(out.value().device(), {rows, cols});
+    relu_backward(out.value().view({rows, cols}), dz, 0.0f, masked);
+    dz = masked;
+  }
+  if (residual.defined() && residual.requires_grad()) {
+    float beta;
+    Tensor g = residual.grad_target(beta);
+    axpby(1.0f, dz, beta, g.view({rows, cols}));
+  }
+  return dz;
+}
+
+Var linear(Tape& tape, const Var& x, const Var& w, const Var* bias, const LinearEpilogue& epilogue) {
   MOMP_REQUIRE(
       w.defined() && w.value().rank() == 2, ShapeError,
       "linear: w has shape " << (w.defined() ? shape_str(w.shape()) : "[]") << ", expected [out, in]");
@@ -16,32 +32,39 @@ Var linear(Tape& tape, const Var& x, const Var& w, const Var* bias) {
   const size_t rows = x.value().numel() / in_f;
   Shape y_shape = x.shape();
   y_shape.back() = out_f;
+  const Var* residual = epilogue.residual;
+  if (residual) check_shape("linear", "residual", residual->value(), y_shape);
 
-  Tensor x2 = x.value().view({rows, in_f});
   Tensor y = Tensor::empty(tape.device(), y_shape);
-  Tensor y2 = y.view({rows, out_f});
-  if (bias)
-    gemm_bias(x2, w.value(), bias->value(), y2, false, true);  // x w^T + b
-  else
-    gemm(x2, w.value(), y2, false, true);
+  GemmSpec s;  // y = relu(residual + x w^T + b)
+  s.m = rows, s.n = out_f, s.k = in_f, s.trans_b = true;
+  s.a = {in_f, 0, 0};
+  s.b = {in_f, 0, 0};
+  s.c = s.r = {out_f, 0, 0};
+  s.beta = residual ? 1.0f : 0.0f;
+  s.relu = epilogue.relu;
+  gemm_strided(s, x.value(), w.value(), y, bias ? bias->value() : Tensor(),
+               residual ? residual->value() : Tensor());
 
   Var b = bias ? *bias : Var();
-  Var out = make_output(tape, y, {&x, &w, bias});
+  Var res = residual ? *residual : Var();
+  const bool relu = epilogue.relu;
+  Var out = make_output(tape, y, {&x, &w, bias, residual});
   if (out.requires_grad())
-    tape.record([x, w, b, out, rows, in_f, out_f] {
-      Tensor dy = out.grad().view({rows, out_f});
+    tape.record([x, w, b, res, relu, out, rows, in_f, out_f] {
+      Tensor dz = linear_epilogue_backward(out, res, relu, rows, out_f);
       float beta;
       if (x.requires_grad()) {
         Tensor dx = x.grad_target(beta);
-        gemm(dy, w.value(), dx.view({rows, in_f}), false, false, 1.0f, beta);  // dy w
+        gemm(dz, w.value(), dx.view({rows, in_f}), false, false, 1.0f, beta);  // dz w
       }
       if (w.requires_grad()) {
         Tensor dw = w.grad_target(beta);
-        gemm(dy, x.value().view({rows, in_f}), dw, true, false, 1.0f, beta);  // dy^T x
+        gemm(dz, x.value().view({rows, in_f}), dw, true, false, 1.0f, beta);  // dz^T x
       }
       if (b.defined() && b.requires_grad()) {
         Tensor db = b.grad_target(beta);
-        bias_grad(dy, db, beta);
+        bias_grad(dz, db, beta);
       }
     });
   return out;

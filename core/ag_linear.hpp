@@ -1,4 +1,5 @@
-// The Linear op on Vars (PyTorch layout): y = x w^T + b with x [..., in], w [out, in], b [out].
+// The Linear op on Vars (PyTorch layout): y = x w^T + b with x [..., in], w [out, in], b [out],
+// and optionally a residual and a ReLU in the same GEMM launch.
 // Forward and backward run on the GEMM of core/gemm.hpp; the bias gradient is its
 // deterministic column reduction, so the whole op has fixed-order sums (same bits every run).
 #pragma once
@@ -6,8 +7,23 @@
 
 namespace momp {
 
-/// y [..., out] = x w^T (+ bias). Backward (for whichever inputs need a gradient):
-/// dx = dy w, dw += dy^T x, db += column sums of dy (over every leading index).
-Var linear(Tape& tape, const Var& x, const Var& w, const Var* bias = nullptr);
+/// The GEMM's epilogue for a Linear (core/gemm.hpp, GemmSpec): y = relu(residual + x w^T + b)
+/// in the same launch, the residual [..., out] and the ReLU each optional. A residual branch's
+/// output layer or a feed-forward's first layer then needs no separate add or relu launch.
+struct LinearEpilogue {
+  const Var* residual = nullptr;
+  bool relu = false;
+};
+
+/// y [..., out] = x w^T (+ bias), with `epilogue`. Backward (for whichever inputs need a
+/// gradient), with dz = dy (times y > 0 under the ReLU): dx = dz w, dw += dz^T x, db += column
+/// sums of dz (over every leading index), dresidual += dz.
+Var linear(Tape& tape, const Var& x, const Var& w, const Var* bias = nullptr,
+           const LinearEpilogue& epilogue = {});
+
+/// For the backward of an op with a LinearEpilogue (this one and grouped_linear): the gradient
+/// at the GEMM's output as [rows, cols] (out's gradient masked by out > 0 under the ReLU, where
+/// y > 0 exactly where the pre-activation is), after adding it to the residual's gradient.
+Tensor linear_epilogue_backward(const Var& out, const Var& residual, bool relu, size_t rows, size_t cols);
 
 }  // namespace momp

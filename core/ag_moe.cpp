@@ -21,7 +21,8 @@ Shape with_last(Shape s, size_t last) {
 
 }  // namespace
 
-Var grouped_linear(Tape& tape, const Var& x, const Var& w, const Var* bias, bool shared_input) {
+Var grouped_linear(Tape& tape, const Var& x, const Var& w, const Var* bias, bool shared_input,
+                   const LinearEpilogue& epilogue) {
   MOMP_REQUIRE(w.defined() && w.value().rank() == 3, ShapeError,
                "grouped_linear: w has shape " << (w.defined() ? shape_str(w.shape()) : "[]")
                                               << ", expected [groups, out, in]");
@@ -31,65 +32,71 @@ Var grouped_linear(Tape& tape, const Var& x, const Var& w, const Var* bias, bool
                "grouped_linear: x has shape " << shape_str(x.shape()) << ", expected [..., " << x_cols
                                               << "] for w " << shape_str(w.shape()));
   if (bias) check_shape("grouped_linear", "bias", bias->value(), {G, out_f});
+  const Shape y_shape = with_last(x.shape(), G * out_f);
+  const Var* residual = epilogue.residual;
+  if (residual) check_shape("grouped_linear", "residual", residual->value(), y_shape);
   const size_t rows = x.value().numel() / x_cols;
-  Tensor y = Tensor::empty(tape.device(), with_last(x.shape(), G * out_f));
-  Tensor x2 = x.value().view({rows, x_cols}), y2 = y.view({rows, G * out_f});
-  const Tensor w_flat = w.value().view({G * out_f, in_f});
-  Tensor b_flat = bias ? bias->value().view({G * out_f}) : Tensor();
+  Tensor y = Tensor::empty(tape.device(), y_shape);
 
-  // The per-group GEMM layouts (grouped input): group g's matrices start at g * in (x),
-  // g * out (y), g * out * in (w); rows of x and y are strided by the whole group width.
+  // Group g's matrices start at g * in (x; 0 for a shared input), g * out (y and the residual),
+  // g * out * in (w); rows of x and y are strided by the whole group width. The residual and
+  // the ReLU are the GEMM's epilogue: one launch for y = relu(residual + x_g w_g^T + b_g).
   GemmSpec fwd;
   fwd.m = rows, fwd.n = out_f, fwd.k = in_f, fwd.trans_b = true, fwd.batch_outer = G;
-  fwd.a = {G * in_f, in_f, 0};
+  fwd.a = {x_cols, shared_input ? 0 : in_f, 0};
   fwd.b = {in_f, out_f * in_f, 0};
   fwd.c = {G * out_f, out_f, 0};
   fwd.bias = {0, out_f, 0};
+  fwd.r = fwd.c;
+  fwd.beta = residual ? 1.0f : 0.0f;
+  fwd.relu = epilogue.relu;
   if (shared_input) {
-    // Every group reads the same x: one GEMM over the stacked weight, y [rows, G * out].
-    if (bias)
-      gemm_bias(x2, w_flat, b_flat, y2, false, true);
-    else
-      gemm(x2, w_flat, y2, false, true);
-  } else {
-    gemm_strided(fwd, x2, w.value(), y, bias ? bias->value() : Tensor());
+    // Every group reads the same x: one GEMM over the stacked [G * out, in] weight.
+    fwd.n = G * out_f, fwd.batch_outer = 1;
+    fwd.b = {in_f, 0, 0};
+    fwd.c = fwd.r = {G * out_f, 0, 0};
+    fwd.bias = {0, 0, 0};
   }
+  gemm_strided(fwd, x.value(), w.value(), y, bias ? bias->value() : Tensor(),
+               residual ? residual->value() : Tensor());
 
   Var b = bias ? *bias : Var();
-  Var out = make_output(tape, y, {&x, &w, bias});
+  Var res = residual ? *residual : Var();
+  const bool relu = epilogue.relu;
+  Var out = make_output(tape, y, {&x, &w, bias, residual});
   if (out.requires_grad())
-    tape.record([x, w, b, out, rows, x_cols, G, in_f, out_f, shared_input] {
-      Tensor dy = out.grad().view({rows, G * out_f});
+    tape.record([x, w, b, res, relu, out, rows, x_cols, G, in_f, out_f, shared_input] {
+      Tensor dz = linear_epilogue_backward(out, res, relu, rows, G * out_f);
       float beta;
       if (x.requires_grad()) {
         Tensor dx = x.grad_target(beta).view({rows, x_cols});
         if (shared_input) {
-          gemm(dy, w.value().view({G * out_f, in_f}), dx, false, false, 1.0f, beta);  // sum_g dy_g w_g
+          gemm(dz, w.value().view({G * out_f, in_f}), dx, false, false, 1.0f, beta);  // sum_g dz_g w_g
         } else {
           GemmSpec s;
           s.m = rows, s.n = in_f, s.k = out_f, s.batch_outer = G, s.beta = beta;
           s.a = {G * out_f, out_f, 0};
           s.b = {in_f, out_f * in_f, 0};
           s.c = {G * in_f, in_f, 0};
-          gemm_strided(s, dy, w.value(), dx);
+          gemm_strided(s, dz, w.value(), dx);
         }
       }
       if (w.requires_grad()) {
         Tensor dw = w.grad_target(beta);
         if (shared_input) {
-          gemm(dy, x.value().view({rows, in_f}), dw.view({G * out_f, in_f}), true, false, 1.0f, beta);
+          gemm(dz, x.value().view({rows, in_f}), dw.view({G * out_f, in_f}), true, false, 1.0f, beta);
         } else {
-          GemmSpec s;  // dw_g = dy_g^T x_g
+          GemmSpec s;  // dw_g = dz_g^T x_g
           s.m = out_f, s.n = in_f, s.k = rows, s.trans_a = true, s.batch_outer = G, s.beta = beta;
           s.a = {G * out_f, out_f, 0};
           s.b = {G * in_f, in_f, 0};
           s.c = {in_f, out_f * in_f, 0};
-          gemm_strided(s, dy, x.value().view({rows, x_cols}), dw);
+          gemm_strided(s, dz, x.value().view({rows, x_cols}), dw);
         }
       }
       if (b.defined() && b.requires_grad()) {
         Tensor db = b.grad_target(beta);
-        bias_grad(dy, db.view({G * out_f}), beta);
+        bias_grad(dz, db.view({G * out_f}), beta);
       }
     });
   return out;

@@ -6,6 +6,7 @@
 #pragma once
 #include <vector>
 
+#include "core/ag_linear.hpp"
 #include "core/autograd.hpp"
 #include "core/layer_norm.hpp"
 #include "core/noise.hpp"
@@ -15,7 +16,10 @@ namespace momp {
 /// Per-group Linear: y[..., g, :] = x_g w[g]^T + b[g], w [G, out, in], b [G, out] (or null).
 /// shared_input: x is [..., in] and every group reads it (A stride 0: one plain GEMM over the
 /// stacked [G * out, in] weight); otherwise x is [..., G * in]. y is [..., G * out].
-Var grouped_linear(Tape& tape, const Var& x, const Var& w, const Var* bias, bool shared_input);
+/// With `epilogue` (core/ag_linear.hpp), y = relu(residual + x_g w[g]^T + b[g]) in the same
+/// GEMM launch (residual [..., G * out]).
+Var grouped_linear(Tape& tape, const Var& x, const Var& w, const Var* bias, bool shared_input,
+                   const LinearEpilogue& epilogue = {});
 
 /// Layer norm of each group's C features (x [..., G * C]), then the group's own gain and bias
 /// (gain, bias [G, C]): the normalisation without affine (core/layer_norm.hpp with unit gain)

@@ -18,6 +18,16 @@ inline RngKey next_rng_key(Tape& tape) {
 /// Inverted dropout with drop probability p: x * mask / (1 - p). Backward regenerates the mask.
 Var dropout(Tape& tape, const Var& x, float p);
 
+/// True when dropout(tape, x, p) would return x itself (evaluation, or p = 0), for a caller that
+/// then leaves the op out to fuse around it (a residual into the GEMM's epilogue). At p = 0 in
+/// training it takes the key dropout would have taken, so later ops draw the same keys.
+inline bool skip_identity_dropout(Tape& tape, float p) {
+  if (!tape.training()) return true;
+  if (p > 0.0f) return false;
+  next_rng_key(tape);
+  return true;
+}
+
 /// PT's Gaussian-noise augmentation (docs/model.md, Gaussian noise augmentation):
 /// x + rate * z * stds per feature (last dimension), z ~ N(0, 1), z = 0 in the last feature when
 /// zero_last_feature (the counter). Gradient: the identity for x; stds is a detached statistic.

@@ -105,7 +105,8 @@ void check_fits(const char* what, const Tensor& t, size_t rows, size_t cols, con
 
 }  // namespace
 
-void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Tensor& c, const Tensor& bias) {
+void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Tensor& c, const Tensor& bias,
+                  const Tensor& residual) {
   MOMP_REQUIRE(s.batch_outer >= 1 && s.batch_inner >= 1, ShapeError,
                "gemm: batch " << s.batch_outer << "x" << s.batch_inner << " is empty");
   if (s.m == 0 || s.n == 0) return;
@@ -123,6 +124,10 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
                inner);
   MOMP_REQUIRE(a.dtype() == DType::f32 && b.dtype() == DType::f32 && c.dtype() == DType::f32, ShapeError,
                "gemm: A, B and C must be f32");
+  if (residual.defined()) check_fits("residual", residual, s.m, s.n, s.r, outer, inner);
+  // R: what beta scales, the residual or C itself.
+  const Tensor& r_t = residual.defined() ? residual : c;
+  const GemmOperand& r_op = residual.defined() ? s.r : s.c;
 
   Device& dev = c.device();
   const size_t batches = outer * inner;
@@ -137,7 +142,8 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
                 (uint64_t)s.a.stride_outer, (uint64_t)s.a.stride_inner, b, (uint64_t)s.b.ld,
                 (uint64_t)s.b.stride_outer, (uint64_t)s.b.stride_inner, c, (uint64_t)s.c.ld,
                 (uint64_t)s.c.stride_outer, (uint64_t)s.c.stride_inner, (unsigned)(bias.defined() ? 1 : 0),
-                bias_t, (uint64_t)s.bias.stride_outer, (uint64_t)s.bias.stride_inner);
+                bias_t, (uint64_t)s.bias.stride_outer, (uint64_t)s.bias.stride_inner, r_t, (uint64_t)r_op.ld,
+                (uint64_t)r_op.stride_outer, (uint64_t)r_op.stride_inner, (unsigned)s.relu);
     return;
   }
 
@@ -183,7 +189,8 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
            (uint64_t)s.a.stride_outer, (uint64_t)s.a.stride_inner, b_used, (uint64_t)b_op.ld,
            (uint64_t)b_op.stride_outer, (uint64_t)b_op.stride_inner, c, (uint64_t)s.c.ld,
            (uint64_t)s.c.stride_outer, (uint64_t)s.c.stride_inner, (unsigned)(bias.defined() ? 1 : 0), bias_t,
-           (uint64_t)s.bias.stride_outer, (uint64_t)s.bias.stride_inner);
+           (uint64_t)s.bias.stride_outer, (uint64_t)s.bias.stride_inner, r_t, (uint64_t)r_op.ld,
+           (uint64_t)r_op.stride_outer, (uint64_t)r_op.stride_inner, (unsigned)s.relu);
 }
 
 namespace {

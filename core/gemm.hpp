@@ -1,7 +1,8 @@
 // Matrix multiplication on the device: C = alpha * op(A) * op(B) + beta * C (+ bias[n]), single
-// or batched, and the bias gradient of a Linear (deterministic column sums). Kernels live in
-// kernels/gemm.cl; the host picks the variant (fast path by divisibility, general fallback).
-// Every function checks shapes (ShapeError naming them), enqueues and returns without waiting.
+// or batched (gemm_strided: also a separate residual in place of C, and a ReLU epilogue), and the bias
+// gradient of a Linear (deterministic column sums). Kernels live in kernels/gemm.cl; the host picks the
+// variant (fast path by divisibility, general fallback). Every function checks shapes (ShapeError naming
+// them), enqueues and returns without waiting.
 //
 // A Linear with PyTorch's weight layout W [out, in] (core/ag_linear.cpp), x [rows, in]:
 //   gemm_bias(x, W, b, y, false, true);      // y = x W^T + b   (NT)
@@ -27,12 +28,16 @@ struct GemmOperand {
 /// A (batched) GEMM described by sizes and strides; the matrices start at each tensor's offset.
 /// op(A) is M x K: A is stored M x K (trans_a false) or K x M (true); op(B) is K x N likewise.
 /// Batch z = outer * batch_inner + inner, for outer < batch_outer, inner < batch_inner.
+/// The epilogue: C = act(alpha op(A) op(B) + beta R + bias) where R is C itself, or the
+/// `residual` tensor given to gemm_strided (layout `r`), and act is ReLU when `relu`.
 struct GemmSpec {
   size_t m = 0, n = 0, k = 0;
   bool trans_a = false, trans_b = false;
   float alpha = 1.0f, beta = 0.0f;
   size_t batch_outer = 1, batch_inner = 1;
   GemmOperand a, b, c, bias;  ///< bias.ld is unused (bias is one row of N per batch matrix)
+  GemmOperand r;              ///< the residual's layout (used only with a residual tensor)
+  bool relu = false;
 };
 
 /// C[M, N] = alpha * op(A) * op(B) + beta * C for 2-D tensors. beta == 0 never reads C.
@@ -51,9 +56,11 @@ void gemm_batched(const Tensor& a, const Tensor& b, const Tensor& c, bool trans_
                   float alpha = 1.0f, float beta = 0.0f, const Tensor& bias = Tensor());
 
 /// The general form: sizes, transposes and strides from `spec`; `bias` optional (undefined for
-/// none). Throws ShapeError when a matrix does not fit inside its tensor.
+/// none); `residual` optional: beta scales it (layout spec.r) instead of C, so C = residual +
+/// op(A) op(B) + bias is one launch with beta 1. Throws ShapeError when a matrix does not fit
+/// inside its tensor.
 void gemm_strided(const GemmSpec& spec, const Tensor& a, const Tensor& b, const Tensor& c,
-                  const Tensor& bias = Tensor());
+                  const Tensor& bias = Tensor(), const Tensor& residual = Tensor());
 
 /// db[N] = beta * db + sum over all rows of dy (dy is [..., N], flattened to rows x N).
 /// Deterministic: fixed row chunks summed in order, then the chunks in order (no atomics); the

@@ -1,5 +1,6 @@
-// GEMM: C = alpha * op(A) * op(B) + beta * C (+ bias[n]), batched over a two-level batch index
-// z = outer * inner_count + inner (attention heads, experts), and the helpers it needs: a
+// GEMM: C = act(alpha * op(A) * op(B) + beta * R (+ bias[n])) with R = C or a separate
+// residual operand and act = ReLU or none (a Linear's epilogues), batched over a two-level
+// batch index z = outer * inner_count + inner (attention heads, experts), and the helpers it needs: a
 // batched transpose (op(B) = B^T is run as a transpose into scratch, then the same kernel) and
 // deterministic column sums (the bias gradient of a Linear).
 //
@@ -55,7 +56,8 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
                    CTENSOR(float, b), const ulong ldb, const ulong b_so, const ulong b_si,
                    TENSOR(float, c), const ulong ldc, const ulong c_so, const ulong c_si,
                    const uint has_bias, CTENSOR(float, bias), const ulong bias_so,
-                   const ulong bias_si) {
+                   const ulong bias_si, CTENSOR(float, r), const ulong ldr, const ulong r_so,
+                   const ulong r_si, const uint relu) {
   const uint n0 = get_global_id(0) * NR;
   const uint m0 = get_global_id(1) * MR;
 #if KC
@@ -184,6 +186,7 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
 #endif
 
   __global float* C = AT(c) + zo * c_so + zi * c_si;
+  __global const float* R = AT(r) + zo * r_so + zi * r_si;
   __global const float* bias = AT(bias) + zo * bias_so + zi * bias_si;
 #if EDGE
   const bool full = ne == n0 && n0 + NR <= N;
@@ -195,6 +198,7 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
     if (row < m0 || row >= M) continue;
 #endif
     __global float* Cr = C + (ulong)row * ldc + ne;
+    __global const float* Rr = R + (ulong)row * ldr + ne;
 #if EDGE
     if (!full) {
       // Scalar stores of this block's own columns only.
@@ -205,9 +209,9 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
         const uint col = ne + j;
         if (col < n0 || col >= N) continue;
         float y = alpha * vals[j];
-        if (beta != 0.0f) y += beta * Cr[j];
+        if (beta != 0.0f) y += beta * Rr[j];
         if (has_bias) y += bias[col];
-        Cr[j] = y;
+        Cr[j] = relu ? fmax(y, 0.0f) : y;
       }
       continue;
     }
@@ -215,9 +219,9 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
 #pragma unroll
     for (int v = 0; v < NV; ++v) {
       float16 y = alpha * acc[r][v];
-      if (beta != 0.0f) y += beta * vload16(v, Cr);  // beta == 0 never reads C
+      if (beta != 0.0f) y += beta * vload16(v, Rr);  // beta == 0 never reads R
       if (has_bias) y += vload16(v, bias + ne);
-      vstore16(y, v, Cr);
+      vstore16(relu ? fmax(y, (float16)(0.0f)) : y, v, Cr);
     }
   }
 }
@@ -234,7 +238,8 @@ __kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float
                            CTENSOR(float, b), const ulong ldb, const ulong b_so, const ulong b_si,
                            TENSOR(float, c), const ulong ldc, const ulong c_so, const ulong c_si,
                            const uint has_bias, CTENSOR(float, bias), const ulong bias_so,
-                           const ulong bias_si) {
+                           const ulong bias_si, CTENSOR(float, r), const ulong ldr, const ulong r_so,
+                           const ulong r_si, const uint relu) {
   const uint n = get_global_id(0);
   const uint m0 = get_global_id(1) * SR;
   if (n >= N || m0 >= M) return;
@@ -254,17 +259,17 @@ __kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float
       if ((uint)r < rows) acc[r] += vload8(0, A + (ulong)r * lda + k) * bv;
   }
   __global float* C = AT(c) + zo * c_so + zi * c_si;
+  __global const float* R = AT(r) + zo * r_so + zi * r_si;
   __global const float* bias = AT(bias) + zo * bias_so + zi * bias_si;
   for (uint r = 0; r < rows; ++r) {
     const float4 h4 = acc[r].lo + acc[r].hi;
     const float2 h2 = h4.lo + h4.hi;
     float sum = h2.x + h2.y;
     for (uint k = k8; k < K; ++k) sum += A[(ulong)r * lda + k] * Bn[k];
-    __global float* Cr = C + (ulong)(m0 + r) * ldc + n;
     float y = alpha * sum;
-    if (beta != 0.0f) y += beta * *Cr;  // beta == 0 never reads C
+    if (beta != 0.0f) y += beta * R[(ulong)(m0 + r) * ldr + n];  // beta == 0 never reads R
     if (has_bias) y += bias[n];
-    *Cr = y;
+    C[(ulong)(m0 + r) * ldc + n] = relu ? fmax(y, 0.0f) : y;
   }
 }
 

@@ -28,6 +28,13 @@ Var add_positions(Tape& tape, const Var& x, const Tensor& table, size_t offset) 
   return make_identity_grad_output(tape, y, x);
 }
 
+// residual + dropout(x w_g^T + b_g). With dropout the identity (evaluation, or p = 0) the
+// residual is the GEMM's epilogue: one launch instead of two.
+Var residual_branch(Tape& tape, const Var& residual, const Var& x, const Var& w, const Var& b, float p) {
+  if (skip_identity_dropout(tape, p)) return grouped_linear(tape, x, w, &b, false, {&residual});
+  return add(tape, residual, dropout(tape, grouped_linear(tape, x, w, &b, false), p));
+}
+
 }  // namespace
 
 CausalNetOptions CausalNetOptions::from_yaml(const ConfigNode& node) {
@@ -100,10 +107,10 @@ Var GroupedEncoderLayer::forward(Tape& tape, const Var& x, const Tensor& lengths
     masks.query_lengths = lengths;
     a = attention(tape, q, k, v, masks);
   }
-  Var h = add(tape, x, dropout(tape, grouped_linear(tape, a, wo_->var, &bo_->var, false), p));
+  Var h = residual_branch(tape, x, a, wo_->var, bo_->var, p);
   Var hn = grouped_layer_norm(tape, h, ln2_g_->var, ln2_b_->var);
-  Var u = dropout(tape, relu(tape, grouped_linear(tape, hn, w1_->var, &b1_->var, false)), p);
-  return add(tape, h, dropout(tape, grouped_linear(tape, u, w2_->var, &b2_->var, false), p));
+  Var u = dropout(tape, grouped_linear(tape, hn, w1_->var, &b1_->var, false, {nullptr, true}), p);
+  return residual_branch(tape, h, u, w2_->var, b2_->var, p);
 }
 
 GroupedCausalNet::GroupedCausalNet(const Options& o, const Args& args, LayerBuild& build,

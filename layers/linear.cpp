@@ -25,7 +25,11 @@ std::string Linear::describe() const {
 }
 
 Var Linear::forward(Tape& tape, const Var& x, const SeqContext&) {
-  return linear(tape, x, weight_->var, bias_ ? &bias_->var : nullptr);
+  return forward(tape, x, LinearEpilogue{});
+}
+
+Var Linear::forward(Tape& tape, const Var& x, const LinearEpilogue& epilogue) {
+  return linear(tape, x, weight_->var, bias_ ? &bias_->var : nullptr, epilogue);
 }
 
 }  // namespace momp

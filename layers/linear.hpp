@@ -1,6 +1,7 @@
 // Linear: y = x W^T + b over the last dimension (PyTorch layout W [out, in]), Xavier-uniform
 // weights and zero bias as PT initialises them.
 #pragma once
+#include "core/ag_linear.hpp"
 #include "layers/sequence_layer.hpp"
 
 namespace momp {
@@ -16,6 +17,8 @@ class Linear : public SequenceLayer {
   std::string type() const override { return "linear"; }
   std::string describe() const override;
   Var forward(Tape& tape, const Var& x, const SeqContext& ctx = {}) override;
+  /// forward with the GEMM's epilogue: relu(residual + x w^T + b) (core/ag_linear.hpp).
+  Var forward(Tape& tape, const Var& x, const LinearEpilogue& epilogue);
   const Param& weight() const { return *weight_; }
 
  private:

@@ -75,6 +75,63 @@ TEST_CASE("linear: dx, dw and db match finite differences", "[linear][grad]") {
   }
 }
 
+// The epilogue (LinearEpilogue): y = relu(residual + x w^T + b) in one GEMM, against the host in
+// double: values and every gradient, on 7 rows (gemm_nt_rows, a decoding step) and 45 (the
+// transposing kernel). |b| >= 0.3 and small x, w, residual keep every pre-activation 0.1 away
+// from the ReLU's kink, beyond the differences' step; half the biases are negative.
+TEST_CASE("linear: the residual and ReLU epilogue match the host, dresidual included", "[linear][grad]") {
+  Device& d = test_device();
+  const size_t In = 37, Out = 33;
+  HostRng rng(23);
+  auto w = rng.uniform_vector(Out * In, -0.05, 0.05), b = rng.uniform_vector(Out, 0.3, 0.6);
+  for (size_t i = 0; i < Out; i += 2) b[i] = -b[i];
+  for (size_t rows : {7, 45})
+    for (bool relu : {false, true}) {
+      INFO(rows << " rows, relu " << relu);
+      auto x = rng.uniform_vector(rows * In, -0.1, 0.1), res = rng.uniform_vector(rows * Out, -0.1, 0.1);
+      auto r = rng.uniform_vector(rows * Out);
+      Tape tape(d);
+      Var vx = Var::with_grad(Tensor::from_host(d, {rows, In}, x));
+      Var vw = Var::with_grad(Tensor::from_host(d, {Out, In}, w));
+      Var vb = Var::with_grad(Tensor::from_host(d, {Out}, b));
+      Var vres = Var::with_grad(Tensor::from_host(d, {rows, Out}, res));
+      Var y = linear(tape, vx, vw, &vb, {&vres, relu});
+      tape.backward(sum_all(tape, mul(tape, y, Var::constant(Tensor::from_host(d, {rows, Out}, r)))));
+
+      auto X = to_double(x), W = to_double(w), Bv = to_double(b), Res = to_double(res), R = to_double(r);
+      auto forward = [&](const std::vector<double>& xx, const std::vector<double>& ww,
+                         const std::vector<double>& bb, const std::vector<double>& rr) {
+        auto z = host_linear(xx, ww, &bb, rows, In, Out);
+        for (size_t i = 0; i < z.size(); ++i) z[i] = relu ? std::max(z[i] + rr[i], 0.0) : z[i] + rr[i];
+        return z;
+      };
+      auto loss = [&](const std::vector<double>& xx, const std::vector<double>& ww,
+                      const std::vector<double>& bb, const std::vector<double>& rr) {
+        auto yy = forward(xx, ww, bb, rr);
+        double s = 0;
+        for (size_t i = 0; i < yy.size(); ++i) s += yy[i] * R[i];
+        return s;
+      };
+      std::vector<CloseReport> reports = {
+          require_close(y.value().to_host(), forward(X, W, Bv, Res), 1e-5, 1e-6, "y"),
+          check_gradient(
+              vx.grad().to_host(), [&](const std::vector<double>& z) { return loss(z, W, Bv, Res); }, X, 1e-3,
+              150, 1e-4, 1e-5, "dL/dx"),
+          check_gradient(
+              vw.grad().to_host(), [&](const std::vector<double>& z) { return loss(X, z, Bv, Res); }, W, 1e-3,
+              150, 1e-4, 1e-5, "dL/dw"),
+          check_gradient(
+              vb.grad().to_host(), [&](const std::vector<double>& z) { return loss(X, W, z, Res); }, Bv, 1e-3,
+              150, 1e-4, 1e-5, "dL/db"),
+          check_gradient(
+              vres.grad().to_host(), [&](const std::vector<double>& z) { return loss(X, W, Bv, z); }, Res,
+              1e-3, 150, 1e-4, 1e-5, "dL/dresidual")};
+      CloseReport all = merge(reports);
+      INFO(all.message);
+      CHECK(all.ok);
+    }
+}
+
 TEST_CASE("linear: a weight used twice accumulates both gradients", "[linear]") {
   Device& d = test_device();
   const size_t In = 5, Out = 3;

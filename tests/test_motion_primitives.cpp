@@ -170,6 +170,55 @@ TEST_CASE("grouped_linear matches per-group host Linears and finite differences"
   }
 }
 
+// The epilogue (core/ag_moe.hpp, LinearEpilogue): y = relu(residual + x_g w_g^T + b_g) in one
+// GEMM. Inputs keep every pre-activation at least 0.1 from the ReLU's kink (|b| >= 0.3, the rest
+// small), so central differences of step 1e-2 never cross it; half the biases are negative, so
+// both sides of the ReLU are checked.
+TEST_CASE("grouped_linear's residual and ReLU epilogue match the host and finite differences", "[moe]") {
+  Device& d = test_device();
+  const size_t G = 3, in = 5, out = 4;
+  HostRng rng(5);
+  auto w = rng.uniform_vector(G * out * in, -0.1, 0.1), b = rng.uniform_vector(G * out, 0.3, 0.6);
+  for (size_t i = 0; i < b.size(); i += 2) b[i] = -b[i];
+  // 7 rows: gemm_nt_rows (a decoding step); 45: the transposing kernel's edge path.
+  for (size_t rows : {7, 45})
+    for (bool shared : {true, false})
+      for (bool relu : {false, true}) {
+        INFO(rows << " rows, shared input " << shared << ", relu " << relu);
+        const size_t xc = shared ? in : G * in;
+        auto x = rng.uniform_vector(rows * xc, -0.2, 0.2),
+             res = rng.uniform_vector(rows * G * out, -0.1, 0.1);
+        Tape tape(d);
+        Var wv = Var::constant(Tensor::from_host(d, {G, out, in}, w)),
+            bv = Var::constant(Tensor::from_host(d, {G, out}, b)),
+            rv = Var::constant(Tensor::from_host(d, {rows, G * out}, res));
+        auto y = grouped_linear(tape, Var::constant(Tensor::from_host(d, {rows, xc}, x)), wv, &bv, shared,
+                                {&rv, relu})
+                     .value()
+                     .to_host();
+        std::vector<double> ref(rows * G * out);
+        for (size_t r = 0; r < rows; ++r)
+          for (size_t g = 0; g < G; ++g)
+            for (size_t o = 0; o < out; ++o) {
+              const size_t j = (r * G + g) * out + o;
+              double z = (double)b[g * out + o] + res[j];
+              for (size_t i = 0; i < in; ++i)
+                z += (double)w[(g * out + o) * in + i] * x[r * xc + (shared ? 0 : g * in) + i];
+              ref[j] = relu ? std::max(z, 0.0) : z;
+            }
+        CloseReport rep = require_close(y, ref, 1e-5, 1e-6);
+        INFO(rep.message);
+        CHECK(rep.ok);
+        auto wl = rng.uniform_vector(rows * G * out);
+        fd_check(
+            {{rows, xc}, {G, out, in}, {G, out}, {rows, G * out}}, {x, w, b, res},
+            [&](Tape& t, const std::vector<Var>& v) {
+              return weighted(t, grouped_linear(t, v[0], v[1], &v[2], shared, {&v[3], relu}), wl);
+            },
+            1e-2f, 1e-2, 2e-3);
+      }
+}
+
 TEST_CASE("grouped_layer_norm normalises each group with its own gain and bias", "[moe]") {
   Device& d = test_device();
   const size_t G = 3, rows = 5, C = 6;
