@@ -52,11 +52,20 @@ add_custom_command(
 # The source path lives in this one generated file, not in a -D on every compile, so ccache
 # hits across clones in other folders (CCACHE_BASEDIR).
 configure_file(cmake/source_dir.cpp.in ${PROJECT_BINARY_DIR}/generated/source_dir.cpp @ONLY)
+# The commit is read when the build runs (not at configure time, and not at run time, where the
+# tree may have moved on from the binary): every build checks it, the file changes only with it.
+set(MOMP_BUILD_COMMIT_CPP ${PROJECT_BINARY_DIR}/generated/build_commit.cpp)
+add_custom_target(momp_build_commit
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUTPUT=${MOMP_BUILD_COMMIT_CPP}
+          -P ${PROJECT_SOURCE_DIR}/cmake/build_commit.cmake
+  BYPRODUCTS ${MOMP_BUILD_COMMIT_CPP}
+  COMMENT "Reading the source commit")
 
 # ---- the libraries, bottom up ----
 # core: device, program cache, tensors, ops, autograd, parameters, layer base, registry, config.
 momp_library(core DIR core
-  EXTRA_SOURCES ${MOMP_KERNEL_CPP} ${PROJECT_BINARY_DIR}/generated/source_dir.cpp)
+  EXTRA_SOURCES ${MOMP_KERNEL_CPP} ${PROJECT_BINARY_DIR}/generated/source_dir.cpp ${MOMP_BUILD_COMMIT_CPP})
+add_dependencies(momp_core momp_build_commit)
 target_compile_definitions(momp_core PUBLIC CL_TARGET_OPENCL_VERSION=120)
 target_link_libraries(momp_core PUBLIC OpenCL::OpenCL yaml-cpp Eigen3::Eigen
                       nlohmann_json::nlohmann_json Threads::Threads ${CMAKE_DL_LIBS})
