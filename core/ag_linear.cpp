@@ -20,6 +20,23 @@ Tensor linear_epilogue_backward(const Var& out, const Var& residual, bool relu, 
   return dz;
 }
 
+void linear_into_cache(const Tensor& x, const Tensor& w, const Tensor& bias, const Tensor& cache,
+                       size_t pos) {
+  MOMP_REQUIRE(w.rank() == 2 && x.rank() == 3 && cache.rank() == 3 && x.dim(2) == w.dim(1) &&
+                   cache.dim(2) == w.dim(0) && cache.dim(0) == x.dim(0) && pos + x.dim(1) <= cache.dim(1),
+               ShapeError,
+               "linear_into_cache: x " << shape_str(x.shape()) << " w " << shape_str(w.shape())
+                                       << " into rows " << pos << ".. of cache " << shape_str(cache.shape()));
+  const size_t B = x.dim(0), T = x.dim(1), in_f = w.dim(1), out_f = w.dim(0), L = cache.dim(1);
+  GemmSpec s;  // batch b: x[b] [T, in] times w^T into cache[b, pos..]
+  s.m = T, s.n = out_f, s.k = in_f, s.trans_b = true, s.batch_outer = B;
+  s.a = {in_f, T * in_f, 0};
+  s.b = {in_f, 0, 0};
+  s.c = {out_f, L * out_f, 0};
+  const Tensor rows(cache.storage(), cache.offset() + pos * out_f, {cache.numel() - pos * out_f}, DType::f32);
+  gemm_strided(s, x, w, rows, bias);
+}
+
 Var linear(Tape& tape, const Var& x, const Var& w, const Var* bias, const LinearEpilogue& epilogue) {
   MOMP_REQUIRE(
       w.defined() && w.value().rank() == 2, ShapeError,

@@ -21,6 +21,11 @@ struct LinearEpilogue {
 Var linear(Tape& tape, const Var& x, const Var& w, const Var* bias = nullptr,
            const LinearEpilogue& epilogue = {});
 
+/// Inference (no gradient): x [B, T, in] w^T (+ bias) written straight into rows pos .. pos+T-1
+/// of cache [B, L, out] (a decoding step's keys or values): one GEMM batched over B whose C rows
+/// are the cache's, instead of a GEMM and a copy. The other rows are left as they are.
+void linear_into_cache(const Tensor& x, const Tensor& w, const Tensor& bias, const Tensor& cache, size_t pos);
+
 /// For the backward of an op with a LinearEpilogue (this one and grouped_linear): the gradient
 /// at the GEMM's output as [rows, cols] (out's gradient masked by out > 0 under the ReLU, where
 /// y > 0 exactly where the pre-activation is), after adding it to the residual's gradient.

@@ -102,6 +102,29 @@ Var grouped_linear(Tape& tape, const Var& x, const Var& w, const Var* bias, bool
   return out;
 }
 
+void grouped_linear_into_cache(const Tensor& x, const Tensor& w, const Tensor& bias, const Tensor& cache,
+                               size_t pos) {
+  MOMP_REQUIRE(w.rank() == 3 && x.rank() == 3 && cache.rank() == 3, ShapeError,
+               "grouped_linear_into_cache: x " << shape_str(x.shape()) << ", w " << shape_str(w.shape())
+                                               << ", cache " << shape_str(cache.shape()));
+  const size_t G = w.dim(0), out_f = w.dim(1), in_f = w.dim(2);
+  const size_t B = x.dim(0), T = x.dim(1), L = cache.dim(1);
+  MOMP_REQUIRE(
+      x.dim(2) == G * in_f && cache.dim(2) == G * out_f && cache.dim(0) == B && pos + T <= L, ShapeError,
+      "grouped_linear_into_cache: x " << shape_str(x.shape()) << " w " << shape_str(w.shape())
+                                      << " into rows " << pos << ".. of cache " << shape_str(cache.shape()));
+  check_shape("grouped_linear_into_cache", "bias", bias, {G, out_f});
+  GemmSpec s;  // batch (g, b): x[b, :, g] [T, in] times w_g^T into cache[b, pos.., g]
+  s.m = T, s.n = out_f, s.k = in_f, s.trans_b = true, s.batch_outer = G, s.batch_inner = B;
+  s.a = {G * in_f, in_f, T * G * in_f};
+  s.b = {in_f, out_f * in_f, 0};
+  s.c = {G * out_f, out_f, L * G * out_f};
+  s.bias = {0, out_f, 0};
+  const size_t start = pos * G * out_f;
+  gemm_strided(s, x, w, Tensor(cache.storage(), cache.offset() + start, {cache.numel() - start}, DType::f32),
+               bias);
+}
+
 Var grouped_layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float eps) {
   MOMP_REQUIRE(gain.defined() && gain.value().rank() == 2, ShapeError,
                "grouped_layer_norm: gain has shape " << (gain.defined() ? shape_str(gain.shape()) : "[]")

@@ -21,6 +21,12 @@ namespace momp {
 Var grouped_linear(Tape& tape, const Var& x, const Var& w, const Var* bias, bool shared_input,
                    const LinearEpilogue& epilogue = {});
 
+/// Inference (no gradient): grouped_linear of x [B, T, G * in] written straight into rows
+/// pos .. pos+T-1 of cache [B, L, G * out] (a decoding step's keys or values): one GEMM batched
+/// over groups and sentences whose C rows are the cache's, instead of a GEMM and a copy.
+void grouped_linear_into_cache(const Tensor& x, const Tensor& w, const Tensor& bias, const Tensor& cache,
+                               size_t pos);
+
 /// Layer norm of each group's C features (x [..., G * C]), then the group's own gain and bias
 /// (gain, bias [G, C]): the normalisation without affine (core/layer_norm.hpp with unit gain)
 /// followed by a grouped affine op, both in one closure.

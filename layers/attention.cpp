@@ -51,33 +51,36 @@ KVCache MultiHeadAttention::project(Tape& tape, const Var& key_value) {
   return {k_->forward(tape, key_value).value(), v_->forward(tape, key_value).value()};
 }
 
-Var MultiHeadAttention::forward_cached(Tape& tape, const Var& x_new, const KVCache& cache, size_t pos) {
+Var MultiHeadAttention::forward_cached(Tape& tape, const Var& x_new, const KVCache& cache, size_t pos,
+                                       const Var* residual) {
   MOMP_CHECK(!tape.recording(), path() << ": cached attention is inference-only (tape records)");
   const size_t tn = x_new.shape()[1];
   MOMP_REQUIRE(cache.k.rank() == 3 && pos + tn <= cache.k.dim(1), ShapeError,
                path() << ": positions " << pos << ".." << pos + tn << " exceed the cache of "
                       << shape_str(cache.k.shape()));
   Var q = q_->forward(tape, x_new);
-  // The new rows' keys and values go straight into their cache rows (one copy kernel each).
-  slice_backward(k_->forward(tape, x_new).value(), 1, pos, cache.k);
-  slice_backward(v_->forward(tape, x_new).value(), 1, pos, cache.v);
+  // The new rows' keys and values go straight into their cache rows: one GEMM each, no copy.
+  k_->forward_into_cache(x_new.value(), cache.k, pos);
+  v_->forward_into_cache(x_new.value(), cache.v, pos);
   AttentionOptions masks;
   masks.causal = true;       // query row i (position pos+i) sees cache rows 0..pos+i;
   masks.query_offset = pos;  // rows beyond are never read
-  return attend(tape, q, cache, masks);
+  return attend(tape, q, cache, masks, residual);
 }
 
 Var MultiHeadAttention::forward_over(Tape& tape, const Var& query, const KVCache& cache,
-                                     AttentionOptions masks) {
+                                     AttentionOptions masks, const Var* residual) {
   MOMP_CHECK(!tape.recording(), path() << ": cached attention is inference-only (tape records)");
-  return attend(tape, q_->forward(tape, query), cache, masks);
+  return attend(tape, q_->forward(tape, query), cache, masks, residual);
 }
 
-Var MultiHeadAttention::attend(Tape& tape, const Var& q, const KVCache& cache, AttentionOptions masks) {
+Var MultiHeadAttention::attend(Tape& tape, const Var& q, const KVCache& cache, AttentionOptions masks,
+                               const Var* residual) {
   masks.heads = options_.heads;
   masks.dropout = options_.dropout;
   masks.scale = 0.0f;
-  return out_->forward(tape, attention(tape, q, Var::constant(cache.k), Var::constant(cache.v), masks));
+  return out_->forward(tape, attention(tape, q, Var::constant(cache.k), Var::constant(cache.v), masks),
+                       {residual});
 }
 
 }  // namespace momp

@@ -39,15 +39,19 @@ class MultiHeadAttention : public Layer {
   /// Keys and values of key_value [B, S, d], computed once (cross-attention over the memory).
   KVCache project(Tape& tape, const Var& key_value);
   /// Causal self-attention of x_new [B, Tn, d] at positions pos .. pos+Tn-1: writes their keys
-  /// and values into rows pos.. of `cache` (device copies), then attends over rows
-  /// 0 .. pos+Tn-1. Equals rows pos.. of forward(prefix, prefix, causal).
-  Var forward_cached(Tape& tape, const Var& x_new, const KVCache& cache, size_t pos);
-  /// query [B, Tq, d] over precomputed keys/values (cross-attention); masks as forward().
-  Var forward_over(Tape& tape, const Var& query, const KVCache& cache, AttentionOptions masks);
+  /// and values into rows pos.. of `cache` (the projections' GEMMs write there), then attends
+  /// over rows 0 .. pos+Tn-1. Equals rows pos.. of forward(prefix, prefix, causal). With
+  /// `residual` [B, Tn, d], returns residual + that (in the output Linear's epilogue).
+  Var forward_cached(Tape& tape, const Var& x_new, const KVCache& cache, size_t pos,
+                     const Var* residual = nullptr);
+  /// query [B, Tq, d] over precomputed keys/values (cross-attention); masks as forward();
+  /// `residual` as forward_cached.
+  Var forward_over(Tape& tape, const Var& query, const KVCache& cache, AttentionOptions masks,
+                   const Var* residual = nullptr);
 
  private:
   /// The fused kernel and output Linear for already-projected queries over a cache.
-  Var attend(Tape& tape, const Var& q, const KVCache& cache, AttentionOptions masks);
+  Var attend(Tape& tape, const Var& q, const KVCache& cache, AttentionOptions masks, const Var* residual);
   Options options_;
   Linear *q_ = nullptr, *k_ = nullptr, *v_ = nullptr, *out_ = nullptr;
 };

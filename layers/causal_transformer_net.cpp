@@ -81,8 +81,6 @@ Var GroupedEncoderLayer::forward(Tape& tape, const Var& x, const Tensor& lengths
   const float p = o_.dropout;
   Var xn = grouped_layer_norm(tape, x, ln1_g_->var, ln1_b_->var);
   Var q = grouped_linear(tape, xn, wq_->var, &bq_->var, false);
-  Var k = grouped_linear(tape, xn, wk_->var, &bk_->var, false);
-  Var v = grouped_linear(tape, xn, wv_->var, &bv_->var, false);
   AttentionOptions masks;
   masks.heads = groups_ * o_.num_heads;  // the groups are extra heads: [B, T, G * H * dh]
   masks.causal = true;
@@ -91,21 +89,19 @@ Var GroupedEncoderLayer::forward(Tape& tape, const Var& x, const Tensor& lengths
   Var a;
   if (k_cache) {
     // Append this call's keys and values at positions offset.., then attend over the cache.
-    const size_t B = x.shape()[0], T = x.shape()[1], C = x.shape()[2];
-    const size_t max_len = k_cache->shape()[1];
+    // Cached keys and values are constants (decoding has no backward), so the new rows' keys
+    // and values go straight into the cache: one GEMM each, no copy.
+    const size_t T = x.shape()[1], max_len = k_cache->shape()[1];
     MOMP_REQUIRE(offset + T <= max_len, ShapeError,
                  path() << ": cache of " << max_len << " positions is full (" << offset + T << " needed)");
-    for (int which = 0; which < 2; ++which) {
-      const Tensor& cache = which ? *v_cache : *k_cache;
-      const Tensor& src = which ? v.value() : k.value();
-      Tensor dst(cache.storage(), cache.offset() + offset * C, {cache.numel() - offset * C}, DType::f32);
-      copy_block(src, T * C, dst, max_len * C, B, T * C);
-    }
+    grouped_linear_into_cache(xn.value(), wk_->var.value(), bk_->var.value(), *k_cache, offset);
+    grouped_linear_into_cache(xn.value(), wv_->var.value(), bv_->var.value(), *v_cache, offset);
     masks.query_offset = offset;
     a = attention(tape, q, Var::constant(*k_cache), Var::constant(*v_cache), masks);
   } else {
     masks.query_lengths = lengths;
-    a = attention(tape, q, k, v, masks);
+    a = attention(tape, q, grouped_linear(tape, xn, wk_->var, &bk_->var, false),
+                  grouped_linear(tape, xn, wv_->var, &bv_->var, false), masks);
   }
   Var h = residual_branch(tape, x, a, wo_->var, bo_->var, p);
   Var hn = grouped_layer_norm(tape, h, ln2_g_->var, ln2_b_->var);

@@ -32,4 +32,8 @@ Var Linear::forward(Tape& tape, const Var& x, const LinearEpilogue& epilogue) {
   return linear(tape, x, weight_->var, bias_ ? &bias_->var : nullptr, epilogue);
 }
 
+void Linear::forward_into_cache(const Tensor& x, const Tensor& cache, size_t pos) const {
+  linear_into_cache(x, weight_->var.value(), bias_ ? bias_->var.value() : Tensor(), cache, pos);
+}
+
 }  // namespace momp

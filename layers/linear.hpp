@@ -19,6 +19,9 @@ class Linear : public SequenceLayer {
   Var forward(Tape& tape, const Var& x, const SeqContext& ctx = {}) override;
   /// forward with the GEMM's epilogue: relu(residual + x w^T + b) (core/ag_linear.hpp).
   Var forward(Tape& tape, const Var& x, const LinearEpilogue& epilogue);
+  /// Inference: x [B, T, in] through the layer into rows pos.. of cache [B, L, out]
+  /// (core/ag_linear.hpp, linear_into_cache).
+  void forward_into_cache(const Tensor& x, const Tensor& cache, size_t pos) const;
   const Param& weight() const { return *weight_; }
 
  private:

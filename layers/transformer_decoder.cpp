@@ -44,11 +44,12 @@ Var DecoderLayer::step(Tape& tape, const Var& x, const DecoderLayerCache& cache,
   cross_masks.key_lengths = memory_lengths;
   // forward()'s sublayers; the self-attention lengths mask is not needed: causality hides the
   // later positions, and every decoded position is a real query.
-  Var xn = self_norm_->forward(tape, x);
-  Var h1 =
-      add(tape, x, dropout(tape, self_attn_->forward_cached(tape, xn, cache.self, pos), options_.dropout));
-  Var h2 = cross_attn_->forward_over(tape, cross_norm_->forward(tape, h1), cache.cross, cross_masks);
-  return ff_->forward(tape, add(tape, dropout(tape, h2, options_.dropout), h1));
+  // Decoding never trains, so dropout is the identity and the residuals are the output
+  // Linears' epilogues.
+  MOMP_CHECK(!tape.training(), path() << ": a decoding step runs in evaluation mode");
+  Var h1 = self_attn_->forward_cached(tape, self_norm_->forward(tape, x), cache.self, pos, &x);
+  Var h = cross_attn_->forward_over(tape, cross_norm_->forward(tape, h1), cache.cross, cross_masks, &h1);
+  return ff_->forward(tape, h);
 }
 
 TransformerDecoder::TransformerDecoder(const Options& options, const Args&, LayerBuild& build,

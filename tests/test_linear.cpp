@@ -132,6 +132,30 @@ TEST_CASE("linear: the residual and ReLU epilogue match the host, dresidual incl
     }
 }
 
+// A decoding step's keys and values (linear_into_cache): rows pos.. of each sentence's cache get
+// x w^T + b, every other row keeps its value.
+TEST_CASE("linear_into_cache writes x w^T + b into the cache rows from pos, nothing else", "[linear]") {
+  Device& d = test_device();
+  const size_t B = 2, T = 3, L = 7, In = 11, Out = 9, pos = 2;
+  HostRng rng(29);
+  auto x = rng.uniform_vector(B * T * In), w = rng.uniform_vector(Out * In), b = rng.uniform_vector(Out);
+  auto before = rng.uniform_vector(B * L * Out);
+  Tensor cache = Tensor::from_host(d, {B, L, Out}, before);
+  linear_into_cache(Tensor::from_host(d, {B, T, In}, x), Tensor::from_host(d, {Out, In}, w),
+                    Tensor::from_host(d, {Out}, b), cache, pos);
+  const auto y = host_linear(to_double(x), to_double(w), nullptr, B * T, In, Out);
+  std::vector<double> want(before.begin(), before.end());
+  for (size_t s = 0; s < B; ++s)
+    for (size_t t = 0; t < T; ++t)
+      for (size_t o = 0; o < Out; ++o) want[(s * L + pos + t) * Out + o] = y[(s * T + t) * Out + o] + b[o];
+  CloseReport rep = require_close(cache.to_host(), want, 1e-5, 1e-6, "cache");
+  INFO(rep.message);
+  CHECK(rep.ok);
+  CHECK_THROWS_AS(linear_into_cache(Tensor::from_host(d, {B, T, In}, x), Tensor::from_host(d, {Out, In}, w),
+                                    Tensor(), cache, L - T + 1),
+                  ShapeError);
+}
+
 TEST_CASE("linear: a weight used twice accumulates both gradients", "[linear]") {
   Device& d = test_device();
   const size_t In = 5, Out = 3;

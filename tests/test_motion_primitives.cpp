@@ -219,6 +219,32 @@ TEST_CASE("grouped_linear's residual and ReLU epilogue match the host and finite
       }
 }
 
+TEST_CASE("grouped_linear_into_cache writes each group's x_g w_g^T + b_g into the cache rows from pos",
+          "[moe]") {
+  Device& d = test_device();
+  const size_t G = 3, B = 2, T = 2, L = 5, in = 4, out = 6, pos = 3;
+  HostRng rng(31);
+  auto x = rng.uniform_vector(B * T * G * in), w = rng.uniform_vector(G * out * in),
+       b = rng.uniform_vector(G * out);
+  auto before = rng.uniform_vector(B * L * G * out);
+  Tensor cache = Tensor::from_host(d, {B, L, G * out}, before);
+  grouped_linear_into_cache(Tensor::from_host(d, {B, T, G * in}, x), Tensor::from_host(d, {G, out, in}, w),
+                            Tensor::from_host(d, {G, out}, b), cache, pos);
+  std::vector<double> want(before.begin(), before.end());
+  for (size_t s = 0; s < B; ++s)
+    for (size_t t = 0; t < T; ++t)
+      for (size_t g = 0; g < G; ++g)
+        for (size_t o = 0; o < out; ++o) {
+          double z = b[g * out + o];
+          for (size_t i = 0; i < in; ++i)
+            z += (double)w[(g * out + o) * in + i] * x[(s * T + t) * G * in + g * in + i];
+          want[((s * L + pos + t) * G + g) * out + o] = z;
+        }
+  CloseReport rep = require_close(cache.to_host(), want, 1e-5, 1e-6, "cache");
+  INFO(rep.message);
+  CHECK(rep.ok);
+}
+
 TEST_CASE("grouped_layer_norm normalises each group with its own gain and bias", "[moe]") {
   Device& d = test_device();
   const size_t G = 3, rows = 5, C = 6;
