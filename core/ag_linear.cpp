@@ -33,6 +33,11 @@ void linear_into_cache(const Tensor& x, const Tensor& w, const Tensor& bias, con
   s.a = {in_f, T * in_f, 0};
   s.b = {in_f, 0, 0};
   s.c = {out_f, L * out_f, 0};
+  if (T == 1) {  // a decoding step: one matrix of B rows, L cache rows apart (not B one-row ones)
+    s.m = B, s.batch_outer = 1;
+    s.a = {in_f, 0, 0};
+    s.c = {L * out_f, 0, 0};
+  }
   const Tensor rows(cache.storage(), cache.offset() + pos * out_f, {cache.numel() - pos * out_f}, DType::f32);
   gemm_strided(s, x, w, rows, bias);
 }

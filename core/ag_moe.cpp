@@ -120,6 +120,13 @@ void grouped_linear_into_cache(const Tensor& x, const Tensor& w, const Tensor& b
   s.b = {in_f, out_f * in_f, 0};
   s.c = {G * out_f, out_f, L * G * out_f};
   s.bias = {0, out_f, 0};
+  if (T == 1) {
+    // A decoding step: the B sentences are the rows of one matrix per group (cache rows L apart),
+    // not B one-row matrices (PoCL pays per work-group: 20% of a batch-32 step).
+    s.m = B, s.batch_inner = 1;
+    s.a.stride_inner = s.c.stride_inner = 0;
+    s.c.ld = L * G * out_f;
+  }
   const size_t start = pos * G * out_f;
   gemm_strided(s, x, w, Tensor(cache.storage(), cache.offset() + start, {cache.numel() - start}, DType::f32),
                bias);

@@ -9,8 +9,11 @@ namespace momp {
 namespace {
 
 // gemm_nt_rows (kernels/gemm.cl) takes op(A) = A times op(B) = B^T up to this many rows, in
-// blocks of SR = 8 rows per work-item: a decoding step's Linear layers (M = the batch).
-constexpr size_t kNtRowsMax = 32, kNtRowBlock = 8;
+// blocks of SR = 8 rows per work-item: a decoding step's Linear layers (M = the batch) and its
+// cache writes (M = 1 per sentence). Measured on the AVX-512 machine (momp bench decode, MOMP
+// and PT T2P): 1.2-2x faster than transposing the weight at 8 rows, even at 16, 10-25% slower
+// at 32, where the register-blocked kernel's reuse of B pays for the transpose.
+constexpr size_t kNtRowsMax = 16, kNtRowBlock = 8;
 
 size_t round_up_pow2(size_t n) {
   size_t p = 1;

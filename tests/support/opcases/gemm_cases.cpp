@@ -147,7 +147,7 @@ struct Mnk {
 
 // Each test size in each position, non-multiples of the 8 x 32 block, and exact multiples (the
 // fast path): 1, 7, 31, 32, 33, 63, 64, 65, 151, 93, 1089; K = 0 (C = beta C + bias). The NT
-// shapes with M <= 32 test gemm_nt_rows (M = 33 is the first of the transposing path).
+// shapes with M <= 16 test gemm_nt_rows (M = 31, 32, 33 the transposing path).
 const std::vector<Mnk> kTestShapes = {
     {1, 1, 1},
     {7, 7, 7},
@@ -169,10 +169,10 @@ const std::vector<Mnk> kTestShapes = {
     // long reductions: the k-blocked variant for trans_a (K >= 1024), with k-block remainders
     {33, 65, 1100},
     {7, 40, 1031},
-    // op(A) = A, op(B) = B^T up to 32 rows is gemm_nt_rows (8-row blocks, float8 steps of k):
-    // a partial second block, three blocks with a k tail
+    // op(A) = A, op(B) = B^T up to 16 rows is gemm_nt_rows (8-row blocks, float8 steps of k):
+    // a partial second block, two full blocks with a k tail
     {9, 20, 17},
-    {17, 5, 100}};
+    {16, 5, 100}};
 
 std::vector<std::unique_ptr<OpCase>> make_gemm(CaseScope scope) {
   std::vector<std::unique_ptr<OpCase>> cases;
