@@ -47,6 +47,11 @@ Usage:
       and runs this; docs/parity.md describes it.
   momp_torch.py names --config CONFIG --src-vocab V [--gloss-vocab G]
       prints the checkpoint tensor names and shapes the config gives (as the C++ writes them).
+  momp_torch.py bench-train --config CONFIG [--set k=v]... --batch B --frames T ... --threads N
+      times the config's training step in float32 (momp bench train --torch-python); one JSON line.
+  momp_torch.py bench-decode --config CONFIG [--set k=v]... --batch B --frames L ... --threads N [--prefix]
+      times greedy decoding of exactly L steps, KV-cached and with --prefix full-prefix
+      (momp bench decode --torch-python; docs/benchmarks.md); one JSON line.
 
 Only torch, numpy and PyYAML are needed (Debian: python3-torch python3-numpy python3-yaml).
 """
@@ -896,25 +901,35 @@ def stacked_grad(model, ckpt_name, layout=None):
 # Greedy decode, free timing: the predicted frame, counter included, is the next input.
 
 @torch.no_grad()
-def greedy_decode(model, src, src_lengths, first_frame, steps, guide=None):
+def greedy_decode(model, src, src_lengths, first_frame, steps, guide=None, counters=None):
     """Free-running greedy decode with per-layer key/value caches: [B, steps + 1, 151].
-    guide [B, >= steps + 1, 151] or None: see PoseHead (the pose head's tie-breaks only)."""
+    guide [B, >= steps + 1, 151] or None: see PoseHead (the pose head's tie-breaks only).
+    counters [B, >= steps] or None: gt timing, the input frame of step i gets counter
+    counters[:, i] (PT's search.py; the stored frames keep their predicted counters)."""
     memory = model.encode(src, src_lengths)
     dec_caches, head_cache = model.decoder.new_caches(), model.pose_head.new_cache()
     frames = [first_frame[:, None, :]]
     for i in range(steps):
-        r = model.decoder(model.trg_embed(frames[-1]), None, memory, src_lengths, dec_caches, offset=i)
+        x = frames[-1] if counters is None else torch.cat([frames[-1][..., :-1], counters[:, i, None, None]], dim=-1)
+        r = model.decoder(model.trg_embed(x), None, memory, src_lengths, dec_caches, offset=i)
         g = None if guide is None else guide[:, i + 1: i + 2]
         frames.append(model.pose_head(r, None, head_cache, offset=i, guide=g)["frames"])
     return torch.cat(frames, dim=1)
 
 
 @torch.no_grad()
-def greedy_decode_prefix(model, src, src_lengths, first_frame, steps, guide=None):
-    """The same by PT's search.py way: the whole prefix recomputed at every step (O(L^2))."""
+def greedy_decode_prefix(model, src, src_lengths, first_frame, steps, guide=None, counters=None):
+    """The same by PT's search.py way: the whole prefix recomputed at every step (O(L^2)).
+    counters: as greedy_decode's; PT overwrites the counter of the prefix's last frame in place
+    (ys[:, -1, -1] = trg_input[:, i, -1]), so the earlier inputs keep theirs and so do the
+    returned frames but the last."""
     frames = first_frame[:, None, :]
+    if counters is not None:
+        frames = frames.clone()
     memory = model.encode(src, src_lengths)
     for i in range(steps):
+        if counters is not None:
+            frames[:, -1, -1] = counters[:, i]
         lengths = torch.full((src.shape[0],), i + 1, dtype=torch.long)
         g = None if guide is None else guide[:, 1: i + 2]
         y = model.pose_head(model.decode(frames, lengths, memory, src_lengths), lengths, guide=g)["frames"]
@@ -1363,11 +1378,72 @@ def cmd_bench_train(args):
     median = runs[len(runs) // 2]
     import json
     print(json.dumps({"peer": "momp_torch.py", "torch": torch.__version__, "threads": torch.get_num_threads(),
-                      "blas": torch.__config__.show().split("BLAS_INFO=")[-1].split(",")[0]
-                      if "BLAS_INFO=" in torch.__config__.show() else "?",
+                      "blas": blas_name(),
                       "stage": stage.get("type", "joint"), "runs": len(runs), "first_ms": first,
                       "ms_per_step": median / len(cycle), "frames_per_s": 1000.0 * B * T / (median / len(cycle))}))
     return 0
+
+# ---------------------------------------------------------------------------------------------
+# bench-decode: momp bench decode's peer. Greedy decoding of exactly --frames steps in gt
+# timing (the input counter of step i is the batch's, t / L: no early stop), of a model with
+# torch's default initialisation in float32 (decoding work does not depend on the values), on
+# a random batch of the bench's shape: greedy_decode (its own per-layer KV caches: the
+# self-attention keys and values appended by torch.cat, the cross-attention ones projected once)
+# and, with --prefix, greedy_decode_prefix (PT's search.py: the whole prefix re-run per step).
+# A run is one whole decode, encoder included, as momp's. Prints one JSON line.
+
+def blas_name():
+    show = torch.__config__.show()
+    return show.split("BLAS_INFO=")[-1].split(",")[0] if "BLAS_INFO=" in show else "?"
+
+
+def cmd_bench_decode(args):
+    import time
+    with open(args.config) as f:
+        cfg = yaml.safe_load(f)
+    for s in args.set:
+        apply_set(cfg, s)
+    torch.manual_seed(0)
+    model = build_model(cfg, args.src_vocab, args.gloss_vocab).float().eval()
+
+    B, L, S = args.batch, args.frames, args.src_tokens
+    g = torch.Generator().manual_seed(7)
+    src = torch.randint(4, args.src_vocab, (B, S), generator=g)
+    src[:, -1] = 3  # </s>
+    src_lengths = torch.full((B,), S, dtype=torch.long)
+    first_frame = torch.rand(B, FRAME_SIZE, generator=g) - 0.5
+    first_frame[:, -1] = 0.0
+    counters = (torch.arange(L, dtype=torch.float32) / L)[None].expand(B, -1)  # gt: t / L
+    grad_mode = torch.inference_mode if args.grad_mode == "inference_mode" else torch.no_grad
+    modes = {"cached": greedy_decode}
+    if args.prefix:
+        modes["prefix"] = greedy_decode_prefix
+
+    out = {"peer": "momp_torch.py", "torch": torch.__version__, "threads": torch.get_num_threads(),
+           "blas": blas_name(), "grad_mode": args.grad_mode, "torch_compile": "not tried",
+           "batch": B, "steps": L, "src_tokens": S, "modes": {}}
+    for name, decode in modes.items():
+        def once():
+            t0 = time.perf_counter()
+            with grad_mode():
+                y = decode(model, src, src_lengths, first_frame, L, counters=counters)
+            assert y.shape == (B, L + 1, FRAME_SIZE)
+            return (time.perf_counter() - t0) * 1000.0
+
+        first = once()
+        for _ in range(args.warmup):
+            once()
+        runs, start = [], time.perf_counter()
+        while len(runs) < args.min_runs or time.perf_counter() - start < args.min_time:
+            runs.append(once())
+        runs.sort()
+        n = len(runs)
+        median = runs[n // 2] if n % 2 else 0.5 * (runs[n // 2 - 1] + runs[n // 2])  # as momp's stats_of
+        out["modes"][name] = {"runs": len(runs), "first_ms": first, "median_ms": median, "min_ms": runs[0],
+                              "ms_per_step": median / L, "frames_per_s": 1000.0 * B * L / median}
+    print(json.dumps(out))
+    return 0
+
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -1402,11 +1478,26 @@ def main(argv=None):
     b.add_argument("--min-runs", type=int, default=5)
     b.add_argument("--min-time", type=float, default=0.5)
     b.add_argument("--threads", type=int, default=1)
+    d = sub.add_parser("bench-decode", help="time the config's greedy decoding (momp bench decode's peer)")
+    d.add_argument("--config", required=True)
+    d.add_argument("--set", action="append", default=[], help="key=value, value parsed as YAML")
+    d.add_argument("--src-vocab", type=int, default=2892)
+    d.add_argument("--gloss-vocab", type=int, default=1089)
+    d.add_argument("--batch", type=int, default=8)
+    d.add_argument("--frames", type=int, default=120, help="decoding steps (gt timing: no early stop)")
+    d.add_argument("--src-tokens", type=int, default=20)
+    d.add_argument("--prefix", action="store_true", help="also time the full-prefix recomputation")
+    d.add_argument("--grad-mode", choices=("inference_mode", "no_grad"), default="inference_mode")
+    d.add_argument("--warmup", type=int, default=2)
+    d.add_argument("--min-runs", type=int, default=5)
+    d.add_argument("--min-time", type=float, default=0.5)
+    d.add_argument("--threads", type=int, default=1)
     args = ap.parse_args(argv)
     # One thread by default: the check's many small ops run 20x slower with two spinning
     # OpenMP threads on a loaded 2-core machine (measured), and the big ones barely gain.
     torch.set_num_threads(args.threads)
-    return {"check": cmd_check, "names": cmd_names, "bench-train": cmd_bench_train}[args.cmd](args)
+    return {"check": cmd_check, "names": cmd_names, "bench-train": cmd_bench_train,
+            "bench-decode": cmd_bench_decode}[args.cmd](args)
 
 
 if __name__ == "__main__":
