@@ -36,7 +36,7 @@ std::function<int()> setup_bench(CLI::App& sub) {
   CLI::Option* filter =
       sub.add_option("--filter", o->filters,
                      "kernels: run only cases whose 'family(params)' contains this text (repeatable)");
-  // decode and train: the models and the batch shape.
+  // decode and train: the models, the batch shape and the PyTorch peer.
   auto tr = std::make_shared<TrainBenchOptions>();
   std::string decode_configs, train_configs;
   for (const std::string& c : kDefaultDecodeConfigs)
@@ -58,7 +58,10 @@ std::function<int()> setup_bench(CLI::App& sub) {
       sub.add_option("--src-vocab", shape->src_vocab, "decode, train: source vocabulary size")
           ->capture_default_str(),
       sub.add_option("--gloss-vocab", shape->gloss_vocab, "decode, train: CTC vocabulary size")
-          ->capture_default_str()};
+          ->capture_default_str(),
+      sub.add_option("--torch-python", shape->torch_python,
+                     "decode, train: a python with torch (e.g. a venv with the PyPI wheel): time the PyTorch "
+                     "peer (tests/peers/momp_torch.py) beside momp and print `vs torch R`")};
   std::vector<CLI::Option*> decode_only = {
       sub.add_option("--timing", dec->timing, "decode: gt | free")
           ->check(CLI::IsMember({"gt", "free"}))
@@ -67,10 +70,7 @@ std::function<int()> setup_bench(CLI::App& sub) {
                    "decode: also time the full-prefix recomputation (PT's search.py)")};
   std::vector<CLI::Option*> train_only = {
       sub.add_option("--gloss-tokens", tr->gloss_tokens, "train: CTC targets per sentence")
-          ->capture_default_str(),
-      sub.add_option("--torch-python", tr->torch_python,
-                     "train: a python with torch (e.g. a venv with the PyPI wheel): time the PyTorch peer "
-                     "beside momp and print `vs torch R`")};
+          ->capture_default_str()};
   return [o, dec, tr, shape, filter, model_options, decode_only, train_only] {
     const auto misuse = [&](const CLI::Option* opt) {
       std::fprintf(stderr, "momp bench %s: %s applies to another mode (see momp bench --help)\n",
@@ -99,6 +99,7 @@ std::function<int()> setup_bench(CLI::App& sub) {
       m.gloss_vocab = shape->gloss_vocab;
       m.run = o->run;
       m.json_path = o->json_path;
+      m.torch_python = shape->torch_python;
     };
     if (o->mode == "decode") {
       fill(*dec);

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/config.hpp"
+#include "core/error.hpp"
 #include "core/host_rng.hpp"
 #include "experiments/data/corpus.hpp"
 #include "experiments/data/vocabulary.hpp"
@@ -56,6 +57,23 @@ std::unique_ptr<BenchModel> bench_model(Device& d, const std::string& config, co
   return m;
 }
 
+/// Real time: the shipped data's 25 frames per second.
+constexpr double kRealTimeFps = 25.0;
+
+/// The peer's JSON object for `config`: its version, threads and BLAS, and per step model
+/// ("modes") ms per step and frames/s (an Error with its output when it fails).
+nlohmann::json decode_torch_peer(const DecodeBenchOptions& o, const std::string& config, int threads) {
+  std::string args = "bench-decode --config '" + config + "'";
+  for (const auto& s : o.sets) args += " --set '" + s + "'";
+  const RunTiming run = o.run.resolved();
+  args += " --batch " + std::to_string(o.batch) + " --frames " + std::to_string(o.frames) + " --src-tokens " +
+          std::to_string(o.src_tokens) + " --src-vocab " + std::to_string(o.src_vocab) + " --gloss-vocab " +
+          std::to_string(o.gloss_vocab) + " --threads " + std::to_string(threads) + " --warmup " +
+          std::to_string(run.warmup) + " --min-runs " + std::to_string(run.min_runs) + " --min-time " +
+          std::to_string(run.min_time) + (o.prefix ? " --prefix" : "");
+  return run_torch_peer("momp bench decode", o.torch_python, args);
+}
+
 }  // namespace
 
 int run_decode_bench(const DecodeBenchOptions& o, const DeviceOpener& open_device) {
@@ -83,6 +101,10 @@ int run_decode_bench(const DecodeBenchOptions& o, const DeviceOpener& open_devic
   for (const std::string& config : configs) {
     auto model = bench_model(*device, config, o);
     const size_t params = model->built.groups->count();
+    // The peer first, in its own process (its threads gone before momp's runs), so each row's
+    // peer line can follow it.
+    const nlohmann::json peers =
+        o.torch_python.empty() ? nlohmann::json() : decode_torch_peer(o, config, context.threads);
     for (auto& [kind, step_model] : model->step_models) {
       GreedyResult last;
       auto once = [&] {
@@ -97,15 +119,38 @@ int run_decode_bench(const DecodeBenchOptions& o, const DeviceOpener& open_devic
       const double steps = (double)last.steps;
       const double per_step = s.median / steps;
       const double fps = 1000.0 * (double)o.batch * steps / s.median;
+      const double launches_per_step = (double)last.loop.launches / steps;
       std::printf(
           "%-28s %-6s params=%zu  runs=%zu  first=%.0f ms  median=%.1f ms  min=%.1f  "
-          "%.3f ms/step  %.0f frames/s  launches/step=%.1f  host syncs=%llu  allocations=%llu\n",
+          "%.3f ms/step  %.0f frames/s  %.1fx real time  launches/step=%.1f  launches/frame=%.2f  "
+          "host syncs=%llu  allocations=%llu\n",
           config.c_str(), kind.c_str(), params, s.runs, first_ms, s.median, s.min, per_step, fps,
-          (double)last.loop.launches / steps, (unsigned long long)last.loop.host_syncs,
-          (unsigned long long)last.loop.buffer_allocations);
+          fps / kRealTimeFps, launches_per_step, launches_per_step / (double)o.batch,
+          (unsigned long long)last.loop.host_syncs, (unsigned long long)last.loop.buffer_allocations);
       std::fflush(stdout);
+      nlohmann::json peer;
+      if (!peers.is_null()) {
+        const nlohmann::json& mode = peers.at("modes").at(kind);
+        if (peers.at("steps").get<size_t>() != last.steps)
+          throw Error("momp bench decode: the torch peer decoded " + peers.at("steps").dump() +
+                      " steps, momp " + std::to_string(last.steps));
+        peer = peers;
+        peer.erase("modes");
+        peer.update(mode);
+        const double peer_fps = peer.at("frames_per_s").get<double>();
+        peer["real_time_factor"] = peer_fps / kRealTimeFps;
+        peer["vs_torch"] = fps / peer_fps;
+        std::printf(
+            "%-28s %-6s torch %s (%d threads, BLAS %s)  %.3f ms/step  %.0f frames/s  %.1fx real time  "
+            "vs torch %.2f\n",
+            "", "", peer.at("torch").get<std::string>().c_str(), peer.at("threads").get<int>(),
+            peer.at("blas").get<std::string>().c_str(), peer.at("ms_per_step").get<double>(), peer_fps,
+            peer_fps / kRealTimeFps, peer["vs_torch"].get<double>());
+        std::fflush(stdout);
+      }
       if (json.is_open()) {
         nlohmann::json j = bench_json(*device, context, run, s, first_ms);
+        if (!peer.is_null()) j["torch_peer"] = peer;
         j.update({{"bench", "decode"},
                   {"config", config},
                   {"step_model", kind},
@@ -116,6 +161,8 @@ int run_decode_bench(const DecodeBenchOptions& o, const DeviceOpener& open_devic
                   {"params", params},
                   {"ms_per_step", per_step},
                   {"frames_per_s", fps},
+                  {"real_time_factor", fps / kRealTimeFps},
+                  {"launches_per_frame", launches_per_step / (double)o.batch},
                   {"launches", last.loop.launches},
                   {"host_syncs", last.loop.host_syncs},
                   {"buffer_allocations", last.loop.buffer_allocations}});

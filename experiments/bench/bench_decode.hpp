@@ -23,10 +23,16 @@ struct DecodeBenchOptions {
   bool prefix = false;  ///< also time the full-prefix reference (O(frames^2) decoder work)
   RunTiming run;        ///< as given; the bench resolves --quick
   std::string json_path;
+  /// A python with torch (a venv with the PyPI wheel): runs tests/peers/momp_torch.py
+  /// bench-decode on the same config, shape and steps, with PoCL's thread count, and prints
+  /// its line after each row with `vs torch R`.
+  std::string torch_python;
 };
 
-/// Prints one line per (config, step model): ms per decode and per step, frames/s, and the
-/// loop's launches, host syncs and buffer allocations per step. Returns the exit status.
+/// Prints one line per (config, step model): ms per decode and per step, frames/s, the
+/// real-time factor at 25 fps, and the loop's launches (per step and per decoded frame), host
+/// syncs and buffer allocations; with torch_python the peer's line for the same step model
+/// after each and `vs torch R` (R = momp's frames/s over the peer's). Returns the exit status.
 int run_decode_bench(const DecodeBenchOptions& options, const DeviceOpener& open_device);
 
 }  // namespace momp

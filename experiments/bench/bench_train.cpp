@@ -10,7 +10,6 @@
 #include <nlohmann/json.hpp>
 
 #include "core/config.hpp"
-#include "core/source_dir.hpp"
 #include "core/device.hpp"
 #include "core/host_rng.hpp"
 #include "core/noise.hpp"
@@ -56,28 +55,16 @@ DeviceBatch random_train_batch(Device& d, const TrainBenchOptions& o) {
 }
 
 /// The peer's JSON line for `config` (an Error with its output when it fails).
-nlohmann::json run_torch_peer(const TrainBenchOptions& o, const std::string& config, int threads) {
-  std::string cmd = o.torch_python + " " + source_dir() +
-                    "/tests/peers/momp_torch.py bench-train --config '" + config + "'";
-  for (const auto& s : o.sets) cmd += " --set '" + s + "'";
+nlohmann::json train_torch_peer(const TrainBenchOptions& o, const std::string& config, int threads) {
+  std::string args = "bench-train --config '" + config + "'";
+  for (const auto& s : o.sets) args += " --set '" + s + "'";
   const RunTiming run = o.run.resolved();
-  cmd += " --batch " + std::to_string(o.batch) + " --frames " + std::to_string(o.frames) + " --src-tokens " +
-         std::to_string(o.src_tokens) + " --gloss-tokens " + std::to_string(o.gloss_tokens) +
-         " --src-vocab " + std::to_string(o.src_vocab) + " --gloss-vocab " + std::to_string(o.gloss_vocab) +
-         " --threads " + std::to_string(threads) + " --warmup " + std::to_string(run.warmup) +
-         " --min-runs " + std::to_string(run.min_runs) + " --min-time " + std::to_string(run.min_time) +
-         " 2>&1";
-  FILE* pipe = ::popen(cmd.c_str(), "r");
-  if (!pipe) throw Error("momp bench train: cannot run " + cmd);
-  std::string output;
-  char buf[4096];
-  for (size_t n; (n = std::fread(buf, 1, sizeof buf, pipe)) > 0;) output.append(buf, n);
-  const int status = ::pclose(pipe);
-  const size_t brace = output.rfind("\n{");
-  const std::string last = output.substr(brace == std::string::npos ? 0 : brace + 1);
-  if (status != 0 || last.empty() || last[0] != '{')
-    throw Error("momp bench train: the torch peer failed (" + cmd + "):\n" + output);
-  return nlohmann::json::parse(last);
+  args += " --batch " + std::to_string(o.batch) + " --frames " + std::to_string(o.frames) + " --src-tokens " +
+          std::to_string(o.src_tokens) + " --gloss-tokens " + std::to_string(o.gloss_tokens) +
+          " --src-vocab " + std::to_string(o.src_vocab) + " --gloss-vocab " + std::to_string(o.gloss_vocab) +
+          " --threads " + std::to_string(threads) + " --warmup " + std::to_string(run.warmup) +
+          " --min-runs " + std::to_string(run.min_runs) + " --min-time " + std::to_string(run.min_time);
+  return run_torch_peer("momp bench train", o.torch_python, args);
 }
 
 }  // namespace
@@ -177,7 +164,7 @@ int run_train_bench(const TrainBenchOptions& o, const DeviceOpener& open_device)
     std::fflush(stdout);
     nlohmann::json peer;
     if (!o.torch_python.empty()) {
-      peer = run_torch_peer(o, config, context.threads);
+      peer = train_torch_peer(o, config, context.threads);
       const double ratio = fps / peer.at("frames_per_s").get<double>();
       std::printf("%-28s torch %s (%d threads, BLAS %s)  %.1f ms/step  %.0f frames/s  vs torch %.2f\n", "",
                   peer.at("torch").get<std::string>().c_str(), peer.at("threads").get<int>(),

@@ -77,6 +77,25 @@ int pocl_threads(std::string* how) {
   return (int)std::max(1u, std::thread::hardware_concurrency());
 }
 
+nlohmann::json run_torch_peer(const std::string& what, const std::string& python, const std::string& args) {
+  const std::string cmd = python + " " + source_dir() + "/tests/peers/momp_torch.py " + args + " 2>&1";
+  FILE* pipe = ::popen(cmd.c_str(), "r");
+  if (!pipe) throw Error(what + ": cannot run " + cmd);
+  std::string output;
+  char buf[4096];
+  for (size_t n; (n = std::fread(buf, 1, sizeof buf, pipe)) > 0;) output.append(buf, n);
+  const int status = ::pclose(pipe);
+  const size_t brace = output.rfind("\n{");
+  const std::string last = output.substr(brace == std::string::npos ? 0 : brace + 1);
+  if (status != 0 || last.empty() || last[0] != '{')
+    throw Error(what + ": the torch peer failed (" + cmd + "):\n" + output);
+  try {
+    return nlohmann::json::parse(last);
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(what + ": the torch peer printed no JSON line (" + cmd + "): " + e.what() + "\n" + output);
+  }
+}
+
 std::vector<int32_t> random_source_ids(uint64_t seed, size_t B, size_t S, size_t src_vocab,
                                        const std::string& what) {
   static const Vocabulary specials = Vocabulary::build(Vocabulary::Kind::source, {});

@@ -77,6 +77,12 @@ std::vector<double> timed_runs(F once, double min_time_s, int min_runs) {
   return ms;
 }
 
+/// Runs the PyTorch peer: `python tests/peers/momp_torch.py <args>` (args already quoted as
+/// the shell needs), stdout and stderr together, and returns its last output line, a JSON
+/// object. An Error naming `what`, the command and its whole output when it exits non-zero or
+/// prints no JSON.
+nlohmann::json run_torch_peer(const std::string& what, const std::string& python, const std::string& args);
+
 /// B sentences of S random source ids for a vocabulary of src_vocab (no specials but a final
 /// </s>), row-major, drawn from `seed`: the source side of the decode and train benchmarks.
 /// ConfigError naming `what` when src_vocab leaves no room for a word.
