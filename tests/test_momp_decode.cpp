@@ -6,6 +6,7 @@
 #include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 
@@ -118,6 +119,66 @@ TEST_CASE("momp bench decode times the cached and full-prefix step models of a c
   CHECK(run_command(quoted(MOMP_BINARY) + " bench train --timing gt 2>&1").status == 2);
   const momp::test::RunResult bad = run_command(bench + " --set model.type=linear 2>&1");
   CHECK(bad.status > 0);  // a ConfigError, not a crash
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+}
+
+TEST_CASE("momp bench decode --torch-python prints the PyTorch peer after each row", "[decode][cli]") {
+  namespace fs = std::filesystem;
+  using momp::test::quoted;
+  using momp::test::run_command;
+  const fs::path dir = fs::temp_directory_path() / ("momp_bench_decode_peer_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string config = (dir / "tiny_momp.yaml").string(), json = (dir / "bench.json").string();
+  std::ofstream(config) << tiny_momp_yaml("blend");
+  // One PoCL thread, so one torch thread: small ops on two spinning OpenMP threads of a loaded
+  // machine take seconds.
+  const std::string bench = "POCL_MAX_PTHREAD_COUNT=1 " + quoted(MOMP_BINARY) + " bench decode --config " +
+                            quoted(config) +
+                            " --batch 2 --frames 5 --src-tokens 4 --src-vocab 11 --gloss-vocab 7 --quick";
+  // A peer that fails is an error naming its command; the option belongs to decode and train.
+  const momp::test::RunResult failed = run_command(bench + " --torch-python false 2>&1");
+  CHECK(failed.status == 1);
+  CHECK(failed.output.find("the torch peer failed (false ") != std::string::npos);
+  CHECK(run_command(quoted(MOMP_BINARY) + " bench kernels --torch-python python3 2>&1").status == 2);
+
+  const std::string python = momp::test::torch_python();
+  if (python.empty()) MOMP_SKIP("the torch peer needs python3 with torch, numpy and yaml (python3-torch)");
+  const momp::test::RunResult r =
+      run_command(bench + " --prefix --torch-python " + quoted(python) + " --json " + quoted(json) + " 2>&1");
+  INFO(r.output);
+  REQUIRE(r.status == 0);
+  // Each momp row, then its peer line.
+  std::istringstream out(r.output);
+  std::vector<std::string> rows;
+  for (std::string line; std::getline(out, line);)
+    if (line.find(config) == 0 || line.find(" torch ") != std::string::npos) rows.push_back(line);
+  REQUIRE(rows.size() == 4);
+  for (size_t i = 0; i < 4; i += 2) {
+    CHECK(rows[i].find(i == 0 ? " cached " : " prefix ") != std::string::npos);
+    CHECK(rows[i].find("x real time  launches/step=") != std::string::npos);
+    CHECK(rows[i].find("launches/frame=") != std::string::npos);
+    CHECK(rows[i + 1].find("(1 threads, BLAS ") != std::string::npos);
+    CHECK(rows[i + 1].find(" ms/step  ") != std::string::npos);
+    CHECK(rows[i + 1].find("x real time  vs torch ") != std::string::npos);
+  }
+  std::ifstream in(json);
+  std::vector<nlohmann::json> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(nlohmann::json::parse(line));
+  REQUIRE(lines.size() == 2);
+  for (const auto& j : lines) {
+    INFO(j.dump());
+    REQUIRE(j.contains("torch_peer"));
+    const nlohmann::json& p = j["torch_peer"];
+    CHECK(p["threads"] == 1);
+    CHECK(p["steps"] == 5);
+    CHECK(p["frames_per_s"].get<double>() > 0.0);
+    CHECK(p["vs_torch"].get<double>() ==
+          Approx(j["frames_per_s"].get<double>() / p["frames_per_s"].get<double>()));
+    CHECK(j["real_time_factor"].get<double>() == Approx(j["frames_per_s"].get<double>() / 25.0));
+    CHECK(j["launches_per_frame"].get<double>() ==
+          Approx(j["launches"].get<double>() / j["steps"].get<double>() / 2.0));
+  }
   std::error_code ec;
   fs::remove_all(dir, ec);
 }

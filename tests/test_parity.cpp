@@ -34,6 +34,7 @@
 
 using namespace momp;
 using momp::test::test_device;
+using momp::test::torch_python;
 namespace fs = std::filesystem;
 
 namespace {
@@ -62,18 +63,6 @@ struct ParityDir {
 uint64_t seed_offset() {
   const char* s = std::getenv("MOMP_PARITY_SEED");
   return s ? std::strtoull(s, nullptr, 10) * 1000 : 0;
-}
-
-/// $MOMP_PARITY_PYTHON if set (a venv with a PyPI torch wheel), else the first of python3,
-/// /usr/bin/python3 that imports torch, numpy and yaml; "" if none does.
-std::string torch_python() {
-  std::vector<std::string> candidates = {"python3", "/usr/bin/python3"};
-  if (const char* chosen = std::getenv("MOMP_PARITY_PYTHON")) candidates = {chosen};
-  for (const std::string& py : candidates) {
-    std::string cmd = py + " -c 'import torch, numpy, yaml' >/dev/null 2>&1";
-    if (std::system(cmd.c_str()) == 0) return py;
-  }
-  return "";
 }
 
 std::vector<float> as_float(const std::vector<int32_t>& v) { return std::vector<float>(v.begin(), v.end()); }

@@ -5,8 +5,10 @@
 #include <sys/wait.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "core/source_dir.hpp"
 
@@ -46,6 +48,22 @@ inline RunResult run_command(const std::string& command) {
   const int raw = ::pclose(pipe);
   r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
   return r;
+}
+
+/// $MOMP_PARITY_PYTHON if set (a venv with a PyPI torch wheel), else the first of python3,
+/// /usr/bin/python3 that imports torch, numpy and yaml; "" if none does. Probed once per test
+/// process (importing torch takes seconds).
+inline std::string torch_python() {
+  static const std::string found = [] {
+    std::vector<std::string> candidates = {"python3", "/usr/bin/python3"};
+    if (const char* chosen = std::getenv("MOMP_PARITY_PYTHON")) candidates = {chosen};
+    for (const std::string& py : candidates) {
+      std::string cmd = py + " -c 'import torch, numpy, yaml' >/dev/null 2>&1";
+      if (std::system(cmd.c_str()) == 0) return py;
+    }
+    return std::string();
+  }();
+  return found;
 }
 
 /// Single-quotes a path for run_command.
