@@ -172,6 +172,7 @@ TEST_CASE("momp bench decode --torch-python prints the PyTorch peer after each r
     const nlohmann::json& p = j["torch_peer"];
     CHECK(p["threads"] == 1);
     CHECK(p["steps"] == 5);
+    CHECK(p["params"] == j["params"]);  // the same model
     CHECK(p["frames_per_s"].get<double>() > 0.0);
     CHECK(p["vs_torch"].get<double>() ==
           Approx(j["frames_per_s"].get<double>() / p["frames_per_s"].get<double>()));

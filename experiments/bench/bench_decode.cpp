@@ -105,6 +105,10 @@ int run_decode_bench(const DecodeBenchOptions& o, const DeviceOpener& open_devic
     // peer line can follow it.
     const nlohmann::json peers =
         o.torch_python.empty() ? nlohmann::json() : decode_torch_peer(o, config, context.threads);
+    if (!peers.is_null() && peers.at("params").get<size_t>() != params)
+      throw Error("momp bench decode: " + config + ": the torch peer's model has " +
+                  peers.at("params").dump() + " parameters, momp's " + std::to_string(params) +
+                  ": they would time different models");
     for (auto& [kind, step_model] : model->step_models) {
       GreedyResult last;
       auto once = [&] {

@@ -1421,7 +1421,8 @@ def cmd_bench_decode(args):
 
     out = {"peer": "momp_torch.py", "torch": torch.__version__, "threads": torch.get_num_threads(),
            "blas": blas_name(), "grad_mode": args.grad_mode, "torch_compile": "not tried",
-           "batch": B, "steps": L, "src_tokens": S, "modes": {}}
+           "params": sum(p.numel() for p in model.parameters()), "batch": B, "steps": L, "src_tokens": S,
+           "modes": {}}
     for name, decode in modes.items():
         def once():
             t0 = time.perf_counter()
