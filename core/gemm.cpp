@@ -10,9 +10,10 @@ namespace {
 
 // gemm_nt_rows (kernels/gemm.cl) takes op(A) = A times op(B) = B^T up to this many rows, in
 // blocks of SR = 8 rows per work-item: a decoding step's Linear layers (M = the batch) and its
-// cache writes (M = 1 per sentence). Measured on the AVX-512 machine (momp bench decode, MOMP
-// and PT T2P): 1.2-2x faster than transposing the weight at 8 rows, even at 16, 10-25% slower
-// at 32, where the register-blocked kernel's reuse of B pays for the transpose.
+// cache writes. Measured on the AVX-512 machine with this limit rebuilt at 0 and 32 (momp
+// bench decode, MOMP and PT T2P): 1.2-2x faster than transposing the weight at batch 8, even at
+// 16; at 32 rows 10-25% slower with the machine loaded, even (MOMP) or faster (PT) on a quiet
+// one. The limit is a tuning candidate (docs/tuning.md) once momp tune times decoding shapes.
 constexpr size_t kNtRowsMax = 16, kNtRowBlock = 8;
 
 size_t round_up_pow2(size_t n) {
@@ -131,13 +132,13 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   // R: what beta scales, the residual or C itself.
   const Tensor& r_t = residual.defined() ? residual : c;
   const GemmOperand& r_op = residual.defined() ? s.r : s.c;
+  const Tensor& bias_t = bias.defined() ? bias : c;  // any valid buffer when there is no bias
 
   Device& dev = c.device();
   const size_t batches = outer * inner;
 
   // Few rows times B^T (a decoding step's Linear layers): dot products along k, no transpose.
   if (s.trans_b && !s.trans_a && s.m <= kNtRowsMax) {
-    const Tensor& bias_t = bias.defined() ? bias : c;  // any valid buffer when there is no bias
     dev.kernel("gemm", "gemm_nt_rows")
         .launch(Range(s.n, (s.m + kNtRowBlock - 1) / kNtRowBlock, batches),
                 Range(std::min<size_t>(64, round_up_pow2(s.n)), 1, 1), (unsigned)s.m, (unsigned)s.n,
@@ -184,7 +185,6 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   Kernel k = dev.kernel("gemm", "gemm", opts);
   const size_t col_blocks = (s.n + 16 * v.nv - 1) / (16 * v.nv);
   const size_t row_blocks = (s.m + v.mr - 1) / v.mr;
-  const Tensor& bias_t = bias.defined() ? bias : c;  // any valid buffer when there is no bias
   k.launch(Range(col_blocks, row_blocks, batches),
            gemm_local(tuning, col_blocks, row_blocks, kc > 0, std::max(1u, dev.info().compute_units),
                       dev.info().max_work_group),

@@ -1,7 +1,6 @@
 #include "layers/attention.hpp"
 
 #include "core/ag_attention.hpp"
-#include "core/basic_ops.hpp"
 
 namespace momp {
 

@@ -14,6 +14,7 @@
 #include "layers/model.hpp"
 #include "layers/motion_primitives.hpp"
 #include "tests/opcase_test.hpp"
+#include "tests/support/opcases/nn_reference.hpp"
 #include "tests/test_device.hpp"
 
 using namespace momp;
@@ -61,23 +62,6 @@ void fd_check(const std::vector<Shape>& shapes, std::vector<std::vector<float>> 
       CHECK(std::fabs(numeric - g[j]) <= rtol * std::fabs(numeric) + atol);
     }
   }
-}
-
-// grouped_linear in double: y[r, g, o] = b[g, o] + sum_i w[g, o, i] x[r, (g,) i].
-std::vector<double> host_grouped_linear(const std::vector<float>& x, const std::vector<float>& w,
-                                        const std::vector<float>& b, size_t rows, size_t G, size_t in,
-                                        size_t out, bool shared) {
-  const size_t xc = shared ? in : G * in;
-  std::vector<double> y(rows * G * out);
-  for (size_t r = 0; r < rows; ++r)
-    for (size_t g = 0; g < G; ++g)
-      for (size_t o = 0; o < out; ++o) {
-        double s = b[g * out + o];
-        for (size_t i = 0; i < in; ++i)
-          s += (double)w[(g * out + o) * in + i] * x[r * xc + (shared ? 0 : g * in) + i];
-        y[(r * G + g) * out + o] = s;
-      }
-  return y;
 }
 
 Var weighted(Tape& tape, const Var& y, const std::vector<float>& w) {
@@ -165,7 +149,7 @@ TEST_CASE("grouped_linear matches per-group host Linears and finite differences"
     auto y = grouped_linear(tape, Var::constant(Tensor::from_host(d, {rows, xc}, x)), wv, &bv, shared)
                  .value()
                  .to_host();
-    const std::vector<double> ref = host_grouped_linear(x, w, b, rows, G, in, out, shared);
+    const std::vector<double> ref = nn_ref::grouped_linear(x, w, b, rows, G, in, out, shared);
     CloseReport rep = require_close(y, ref, 1e-5, 1e-5);  // float sums of 5 products
     INFO(rep.message);
     CHECK(rep.ok);
@@ -205,7 +189,7 @@ TEST_CASE("grouped_linear's residual and ReLU epilogue match the host and finite
                                 {&rv, relu})
                      .value()
                      .to_host();
-        std::vector<double> ref = host_grouped_linear(x, w, b, rows, G, in, out, shared);
+        std::vector<double> ref = nn_ref::grouped_linear(x, w, b, rows, G, in, out, shared);
         for (size_t j = 0; j < ref.size(); ++j)
           ref[j] = relu ? std::max(ref[j] + res[j], 0.0) : ref[j] + res[j];
         CloseReport rep = require_close(y, ref, 1e-5, 1e-6);

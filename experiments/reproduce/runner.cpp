@@ -292,12 +292,8 @@ std::string Reproducer::ensure_evaluator(const std::string& corpus) {
       scaled_config(path, recipe_.evaluator_overrides, synth_data ? ensure_corpus(corpus) : "", run_dir, 0);
   std::fprintf(options_.log, "reproduce: training the back-translation evaluator for %s (%s scale)\n",
                label.c_str(), recipe_.name.c_str());
-  // A result without its package (an older momp) whose finished run is still here: the training
-  // it timed is the one continued (at once) below.
-  const bool finished_before = previous && fs::exists(fs::path(run_dir) / "latest.ckpt");
   train(device_, root, run_dir, options_.log);
-  const double train_seconds =
-      finished_before ? previous->value("train_seconds", seconds_since(t0)) : seconds_since(t0);
+  const double train_seconds = seconds_since(t0);
   // Its reading of the ground truth: the ceiling each table prints, and the floor's test.
   TrainedTranslator bt = load_trained_translator(device_, run_dir);
   const DataConfig data = DataConfig::from_config(root);

@@ -9,6 +9,7 @@
 
 #include "core/ag_moe.hpp"
 #include "tests/support/opcases/nn_case_util.hpp"
+#include "tests/support/opcases/nn_reference.hpp"
 
 namespace momp {
 namespace {
@@ -38,16 +39,7 @@ class GroupedLinearCase : public OpCase {
     y_ = grouped_linear(tape, tx_, tw_, &tb_, shared_);
   }
   CloseReport check() override {
-    const size_t xc = shared_ ? in_ : G_ * in_;
-    std::vector<double> ref(rows_ * G_ * out_);
-    for (size_t r = 0; r < rows_; ++r)
-      for (size_t g = 0; g < G_; ++g)
-        for (size_t o = 0; o < out_; ++o) {
-          double s = b_[g * out_ + o];
-          for (size_t i = 0; i < in_; ++i)
-            s += (double)w_[(g * out_ + o) * in_ + i] * x_[r * xc + (shared_ ? 0 : g * in_) + i];
-          ref[(r * G_ + g) * out_ + o] = s;
-        }
+    const std::vector<double> ref = nn_ref::grouped_linear(x_, w_, b_, rows_, G_, in_, out_, shared_);
     // Float sums of `in` products of values in [-1, 1]: about sqrt(in) ulps of the magnitude.
     return require_close(y_.value().to_host(), ref, 1e-5, 2e-6 * std::sqrt((double)in_) * 4);
   }

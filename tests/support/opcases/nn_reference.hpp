@@ -151,4 +151,22 @@ inline std::vector<double> feature_std(const std::vector<float>& pred, const std
   return out;
 }
 
+/// grouped_linear (core/ag_moe.hpp): y[r, g, o] = b[g, o] + sum_i w[g, o, i] x[r, (g,) i], x
+/// [rows, in] when shared, else [rows, G * in]; y [rows, G * out].
+inline std::vector<double> grouped_linear(const std::vector<float>& x, const std::vector<float>& w,
+                                          const std::vector<float>& b, size_t rows, size_t G, size_t in,
+                                          size_t out, bool shared) {
+  const size_t xc = shared ? in : G * in;
+  std::vector<double> y(rows * G * out);
+  for (size_t r = 0; r < rows; ++r)
+    for (size_t g = 0; g < G; ++g)
+      for (size_t o = 0; o < out; ++o) {
+        double s = b[g * out + o];
+        for (size_t i = 0; i < in; ++i)
+          s += (double)w[(g * out + o) * in + i] * x[r * xc + (shared ? 0 : g * in) + i];
+        y[(r * G + g) * out + o] = s;
+      }
+  return y;
+}
+
 }  // namespace momp::nn_ref
