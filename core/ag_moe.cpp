@@ -162,8 +162,7 @@ Var grouped_layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bia
       float beta;
       if (gain.requires_grad()) {
         Tensor dg = gain.grad_target(beta);
-        dev.kernel("moe", "column_dot")
-            .launch(G * C, kLocal, (unsigned)rows, (unsigned)(G * C), dy, xhat, beta, dg);
+        column_dot(dy.view({rows, G * C}), xhat.view({rows, G * C}), dg.view({G * C}), beta);
       }
       if (bias.requires_grad()) {
         Tensor db = bias.grad_target(beta);

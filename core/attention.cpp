@@ -133,6 +133,22 @@ void set_kernel_arg(cl_kernel k, cl_uint& i, const CommonArgs& a) {
 
 }  // namespace
 
+namespace {
+
+/// The counted products of one attention forward: QK^T and PV over the (query, key) pairs the
+/// mask lets through (causal: query t sees keys up to query_offset + t), 2 flops each per head
+/// dimension.
+uint64_t attention_forward_flops(const Dims& d, const AttentionOptions& opt) {
+  uint64_t pairs = (uint64_t)d.Tq * d.Tk;
+  if (opt.causal) {
+    pairs = 0;
+    for (size_t t = 0; t < d.Tq; ++t) pairs += std::min<uint64_t>(d.Tk, opt.query_offset + t + 1);
+  }
+  return 4ull * d.B * d.H * pairs * d.dh;
+}
+
+}  // namespace
+
 float attention_scale(const AttentionOptions& opt, size_t head_dim) {
   return opt.scale != 0.0f ? opt.scale : 1.0f / std::sqrt((float)head_dim);
 }
@@ -146,6 +162,7 @@ void attention_forward(const Tensor& q, const Tensor& k, const Tensor& v, const 
   // Tiles of 16 query rows, or one row per work-item when there are too few rows to fill a
   // tile (KV-cache decoding).
   const bool by_rows = d.Tq < kLanes;
+  q.device().counters().flops += attention_forward_flops(d, opt);
   attention_kernel(q.device(), by_rows ? "attention_forward_rows" : "attention_forward", d, drop.p > 0.0f)
       .launch(by_rows ? d.B * d.H * d.Tq : d.B * d.H * tiles(d.Tq), by_rows ? kLocalRows : kLocalTiles,
               common_args(d, opt, drop, q), q, k, v, out, lse.defined() ? 1 : 0, or_dummy(lse, out));
@@ -171,6 +188,7 @@ void attention_backward(const Tensor& q, const Tensor& k, const Tensor& v, const
     return;
   }
   Device& device = q.device();
+  device.counters().flops += 2 * attention_forward_flops(d, opt);
   const bool dropout = drop.p > 0.0f;
   const CommonArgs common = common_args(d, opt, drop, q);
   Tensor delta = Tensor::empty(device, {d.B, d.H, d.Tq});

@@ -23,6 +23,7 @@ DeviceCounters counters_since(const DeviceCounters& now, const DeviceCounters& b
   d.pool_reuses = now.pool_reuses - before.pool_reuses;
   d.program_builds = now.program_builds - before.program_builds;
   d.program_cache_hits = now.program_cache_hits - before.program_cache_hits;
+  d.flops = now.flops - before.flops;
   return d;
 }
 
@@ -124,8 +125,9 @@ void Kernel::enqueue(Range global, Range local) const {
     l[d] = local.size[d];
     g[d] = round_up(global.size[d], l[d]);  // kernels bounds-check the rounded-up tail
   }
+  cl_event event = nullptr;
   cl_int err = clEnqueueNDRangeKernel(device_->queue(), kernel_, (cl_uint)global.dims, nullptr, g, l, 0,
-                                      nullptr, nullptr);
+                                      nullptr, device_->profiling_ ? &event : nullptr);
   if (err != CL_SUCCESS) {
     std::ostringstream os;
     os << "clEnqueueNDRangeKernel(" << name_ << ", global";
@@ -136,6 +138,7 @@ void Kernel::enqueue(Range global, Range local) const {
     throw DeviceError(os.str(), err);
   }
   ++device_->counters_.launches;
+  if (event) device_->record_launch(name_, event);
 }
 
 size_t Kernel::max_work_group() const {
@@ -298,6 +301,7 @@ void Device::set_tuning(const GemmTuning& gemm, const std::string& source) {
 // Destructors log and never throw.
 Device::~Device() {
   if (queue_) clFinish(queue_);
+  for (auto& kv : profile_events_) clReleaseEvent(kv.second);
   for (auto& kv : pool_) clReleaseMemObject(kv.second);
   for (auto& kv : kernels_) clReleaseKernel(kv.second);
   for (auto& kv : programs_) clReleaseProgram(kv.second);
@@ -403,6 +407,11 @@ std::shared_ptr<Storage> Device::allocate(size_t bytes) {
     throw DeviceError(os.str(), err);
   }
   ++counters_.buffer_allocations;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    held_bytes_ += cap;
+    peak_held_bytes_ = std::max(peak_held_bytes_, held_bytes_);
+  }
   return std::make_shared<Storage>(shared_from_this(), m, cap);
 }
 
@@ -420,8 +429,58 @@ size_t Device::pooled_bytes() const {
 
 void Device::empty_pool() {
   std::lock_guard<std::mutex> lock(mutex_);
-  for (auto& kv : pool_) clReleaseMemObject(kv.second);
+  for (auto& kv : pool_) {
+    clReleaseMemObject(kv.second);
+    held_bytes_ -= kv.first;
+  }
   pool_.clear();
+}
+
+size_t Device::held_bytes() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return held_bytes_;
+}
+
+size_t Device::peak_held_bytes() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return peak_held_bytes_;
+}
+
+// ---- profiling ----
+
+void Device::set_profiling(bool on) {
+  profiling_ = on;
+  next_label_.clear();
+}
+
+void Device::label_next_launch(std::string label) {
+  if (profiling_) next_label_ = std::move(label);
+}
+
+void Device::record_launch(const std::string& name, cl_event event) {
+  profile_events_.emplace_back(next_label_.empty() ? name : next_label_, event);
+  next_label_.clear();
+}
+
+std::vector<ProfileEntry> Device::take_profile() {
+  finish();
+  std::map<std::string, ProfileEntry> by_name;
+  for (auto& [name, event] : profile_events_) {
+    cl_ulong t0 = 0, t1 = 0;
+    MOMP_CL_CHECK(clGetEventProfilingInfo(event, CL_PROFILING_COMMAND_START, sizeof(t0), &t0, nullptr));
+    MOMP_CL_CHECK(clGetEventProfilingInfo(event, CL_PROFILING_COMMAND_END, sizeof(t1), &t1, nullptr));
+    clReleaseEvent(event);
+    ProfileEntry& e = by_name[name];
+    e.what = name;
+    ++e.launches;
+    e.ms += (double)(t1 - t0) * 1e-6;
+  }
+  profile_events_.clear();
+  std::vector<ProfileEntry> out;
+  for (auto& kv : by_name) out.push_back(kv.second);
+  std::stable_sort(out.begin(), out.end(),
+                   [](const ProfileEntry& a, const ProfileEntry& b) { return a.ms > b.ms; });
+  return out;
 }
 
 Storage::~Storage() { device_->release(mem_, bytes_); }
@@ -471,9 +530,11 @@ void Device::fill(const Storage& dst, size_t offset_bytes, size_t bytes, float v
   if (bytes == 0) return;
   MOMP_CHECK(offset_bytes % 4 == 0 && bytes % 4 == 0, "fill: unaligned float range");
   const cl_float pattern = value;
+  cl_event event = nullptr;
   MOMP_CL_CHECK(clEnqueueFillBuffer(queue_, dst.mem(), &pattern, sizeof(pattern), offset_bytes, bytes, 0,
-                                    nullptr, nullptr));
+                                    nullptr, profiling_ ? &event : nullptr));
   ++counters_.launches;  // a fill is device work like a kernel
+  if (event) record_launch("fill", event);
 }
 
 void Device::finish() {

@@ -66,6 +66,16 @@ struct DeviceCounters {
   uint64_t buffer_allocations = 0;  ///< real clCreateBuffer calls
   uint64_t pool_reuses = 0;         ///< allocations served from the pool
   uint64_t program_builds = 0, program_cache_hits = 0;
+  /// Arithmetic of the products launched: 2 M N K per GEMM, 4 B H Tq Tk Dh per attention
+  /// forward (half that when causal) and twice the forward's per attention backward.
+  uint64_t flops = 0;
+};
+
+/// Launches of one kernel (or of fills) in a profile, with their summed device time.
+struct ProfileEntry {
+  std::string what;
+  uint64_t launches = 0;
+  double ms = 0;
 };
 
 /// The counts between two readings of Device::counters() (now minus before, field by field).
@@ -186,6 +196,21 @@ class Device : public std::enable_shared_from_this<Device> {
   DeviceCounters& counters() { return counters_; }
   size_t pooled_bytes() const;
   void empty_pool();
+  /// Device memory held now (buffers in use plus the pool) and its high-water mark.
+  size_t held_bytes() const;
+  size_t peak_held_bytes() const;
+
+  /// While on, every launch and fill records an event, so take_profile() can sum the device
+  /// time per kernel (`momp bench train|decode --profile`). Off by default: an event per
+  /// launch costs host time.
+  void set_profiling(bool on);
+  bool profiling() const { return profiling_; }
+  /// The next launch's name in the profile, in more detail than its kernel name (a GEMM's
+  /// shape); ignored when profiling is off.
+  void label_next_launch(std::string label);
+  /// Waits for the queue, then sums the recorded launches by name, longest first, and
+  /// forgets them.
+  std::vector<ProfileEntry> take_profile();
 
  private:
   friend class Storage;
@@ -203,7 +228,13 @@ class Device : public std::enable_shared_from_this<Device> {
   std::map<std::string, cl_program> programs_;
   std::map<std::string, cl_kernel> kernels_;
   std::multimap<size_t, cl_mem> pool_;
+  size_t held_bytes_ = 0, peak_held_bytes_ = 0;
   int debug_level_ = 0;
+
+  void record_launch(const std::string& name, cl_event event);
+  bool profiling_ = false;
+  std::string next_label_;
+  std::vector<std::pair<std::string, cl_event>> profile_events_;
 };
 
 /// MOMP_DEBUG as an integer (0 when unset).

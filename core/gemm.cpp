@@ -136,9 +136,19 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
 
   Device& dev = c.device();
   const size_t batches = outer * inner;
+  dev.counters().flops += 2ull * s.m * s.n * s.k * batches;
+  // The profile's name for this product: the kernel, its transposes, M x N x K and the batch.
+  auto label = [&](const char* kernel) {
+    if (!dev.profiling()) return;
+    std::ostringstream os;
+    os << kernel << (s.trans_a ? " T" : " N") << (s.trans_b ? "T " : "N ") << s.m << "x" << s.n << "x" << s.k;
+    if (batches > 1) os << " batch " << batches;
+    dev.label_next_launch(os.str());
+  };
 
   // Few rows times B^T (a decoding step's Linear layers): dot products along k, no transpose.
   if (s.trans_b && !s.trans_a && s.m <= kNtRowsMax) {
+    label("gemm_nt_rows");
     dev.kernel("gemm", "gemm_nt_rows")
         .launch(Range(s.n, (s.m + kNtRowBlock - 1) / kNtRowBlock, batches),
                 Range(std::min<size_t>(64, round_up_pow2(s.n)), 1, 1), (unsigned)s.m, (unsigned)s.n,
@@ -164,6 +174,7 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
     scratch = Tensor::empty(dev, {d_outer * d_inner * mat});
     b_op = GemmOperand{ld, s.b.stride_outer ? d_inner * mat : 0, s.b.stride_inner ? mat : 0};
     Kernel t = dev.kernel("gemm", "transpose");
+    label("transpose for gemm");
     t.launch(Range((s.k + 15) / 16, (s.n + 15) / 16, d_outer * d_inner), Range(4, 4, 1), (unsigned)s.n,
              (unsigned)s.k, (unsigned)d_inner, b, (uint64_t)s.b.ld, (uint64_t)s.b.stride_outer,
              (uint64_t)s.b.stride_inner, scratch, (uint64_t)ld, (uint64_t)b_op.stride_outer,
@@ -183,6 +194,7 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
       .def("NARROW", v.narrow ? 1 : 0)
       .def("KC", (long)kc);
   Kernel k = dev.kernel("gemm", "gemm", opts);
+  label("gemm");
   const size_t col_blocks = (s.n + 16 * v.nv - 1) / (16 * v.nv);
   const size_t row_blocks = (s.m + v.mr - 1) / v.mr;
   k.launch(Range(col_blocks, row_blocks, batches),
@@ -287,35 +299,54 @@ void gemm_batched(const Tensor& a, const Tensor& b, const Tensor& c, bool ta, bo
   gemm_strided(s, a, b, c, bias);
 }
 
-void bias_grad(const Tensor& dy, const Tensor& db, float beta) {
+namespace {
+
+// db = beta * db + column sums of dy (times w element by element when w is defined): fixed row
+// chunks summed in order, then the chunks in order.
+void column_reduce(const char* op, const Tensor& dy, const Tensor& w, const Tensor& db, float beta) {
   MOMP_REQUIRE(dy.rank() >= 1 && db.rank() == 1 && db.dim(0) == dy.dim(dy.rank() - 1), ShapeError,
-               "bias_grad: dy " << shape_str(dy.shape()) << " and db " << shape_str(db.shape())
-                                << ": db must be [last dimension of dy]");
+               op << ": dy " << shape_str(dy.shape()) << " and db " << shape_str(db.shape())
+                  << ": db must be [last dimension of dy]");
+  if (w.defined())
+    MOMP_REQUIRE(w.shape() == dy.shape(), ShapeError,
+                 op << ": x " << shape_str(w.shape()) << " must have dy's shape " << shape_str(dy.shape()));
   const size_t cols = db.dim(0);
   const size_t rows = cols ? dy.numel() / cols : 0;
   if (cols == 0) return;
   Device& dev = db.device();
   Kernel k = dev.kernel("gemm", "column_sums");
   const size_t col_blocks = (cols + 15) / 16;
+  const unsigned with_w = w.defined() ? 1 : 0;
+  const Tensor& w_t = w.defined() ? w : dy;  // any valid buffer without w
   // Row chunks fixed by the shape alone: at most 64 chunks of at least 64 rows.
   const size_t chunk = std::max<size_t>(64, (rows + 63) / 64);
   const size_t parts = rows ? (rows + chunk - 1) / chunk : 0;
   if (parts <= 1) {
     if (rows == 0) {  // an empty sum: db = beta * db
       Tensor zero = Tensor::zeros(dev, {1, cols});
-      k.launch(Range(col_blocks, 1), Range(1, 1), 1u, (unsigned)cols, 1u, zero, (uint64_t)cols, beta, db,
-               (uint64_t)cols);
+      k.launch(Range(col_blocks, 1), Range(1, 1), 1u, (unsigned)cols, 1u, zero, (uint64_t)cols, 0u, zero,
+               beta, db, (uint64_t)cols);
       return;
     }
     k.launch(Range(col_blocks, 1), Range(1, 1), (unsigned)rows, (unsigned)cols, (unsigned)rows, dy,
-             (uint64_t)cols, beta, db, (uint64_t)cols);
+             (uint64_t)cols, with_w, w_t, beta, db, (uint64_t)cols);
     return;
   }
   Tensor partial = Tensor::empty(dev, {parts, cols});
   k.launch(Range(col_blocks, parts), Range(1, 8), (unsigned)rows, (unsigned)cols, (unsigned)chunk, dy,
-           (uint64_t)cols, 0.0f, partial, (uint64_t)cols);
+           (uint64_t)cols, with_w, w_t, 0.0f, partial, (uint64_t)cols);
   k.launch(Range(col_blocks, 1), Range(1, 1), (unsigned)parts, (unsigned)cols, (unsigned)parts, partial,
-           (uint64_t)cols, beta, db, (uint64_t)cols);
+           (uint64_t)cols, 0u, partial, beta, db, (uint64_t)cols);
+}
+
+}  // namespace
+
+void bias_grad(const Tensor& dy, const Tensor& db, float beta) {
+  column_reduce("bias_grad", dy, Tensor(), db, beta);
+}
+
+void column_dot(const Tensor& dy, const Tensor& x, const Tensor& dg, float beta) {
+  column_reduce("column_dot", dy, x, dg, beta);
 }
 
 }  // namespace momp

@@ -67,4 +67,8 @@ void gemm_strided(const GemmSpec& spec, const Tensor& a, const Tensor& b, const 
 /// bits depend only on the shape.
 void bias_grad(const Tensor& dy, const Tensor& db, float beta = 0.0f);
 
+/// dg[N] = beta * dg + sum over all rows of dy * x, element by element (a per-column gain's
+/// gradient; x has dy's shape). The same chunks and order as bias_grad.
+void column_dot(const Tensor& dy, const Tensor& x, const Tensor& dg, float beta = 0.0f);
+
 }  // namespace momp

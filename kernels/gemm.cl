@@ -305,30 +305,35 @@ __kernel void transpose(const uint N, const uint K, const uint inner_count,
     for (uint i = n0; i < min(n0 + 16, N); ++i) D[(ulong)j * ldd + i] = S[(ulong)i * lds + j];
 }
 
-// Column sums in a fixed order: y[p, col] = beta * y[p, col] + sum of x[r, col] over rows
-// r in [p*chunk, min(rows, (p+1)*chunk)), summed sequentially. Work-item (x, p): 16 columns.
-// Run twice (partials over row chunks, then the sum of the partials) it is the deterministic
-// bias gradient; the result depends only on the shapes, never on the device or thread count.
+// Column sums in a fixed order: y[p, col] = beta * y[p, col] + sum of x[r, col] (times w[r, col]
+// when with_w) over rows r in [p*chunk, min(rows, (p+1)*chunk)), summed sequentially.
+// Work-item (x, p): 16 columns. Run twice (partials over row chunks, then the sum of the
+// partials) it is the deterministic bias gradient (and with w a per-column gain's gradient);
+// the result depends only on the shapes, never on the device or thread count.
 __kernel void column_sums(const uint rows, const uint cols, const uint chunk,
-                          CTENSOR(float, x), const ulong ldx, const float beta,
-                          TENSOR(float, y), const ulong ldy) {
+                          CTENSOR(float, x), const ulong ldx, const uint with_w, CTENSOR(float, w),
+                          const float beta, TENSOR(float, y), const ulong ldy) {
   const uint c0 = get_global_id(0) * 16;
   const uint p = get_global_id(1);
   const uint begin = p * chunk;
   if (c0 >= cols || begin >= rows) return;
   const uint end = min(rows, begin + chunk);
   __global const float* X = AT(x) + c0;
+  __global const float* W = AT(w) + c0;
   __global float* Y = AT(y) + (ulong)p * ldy + c0;
   if (c0 + 16 <= cols) {
     float16 acc = (float16)(0.0f);
-    for (uint r = begin; r < end; ++r) acc += vload16(0, X + (ulong)r * ldx);
+    if (with_w)
+      for (uint r = begin; r < end; ++r) acc += vload16(0, X + (ulong)r * ldx) * vload16(0, W + (ulong)r * ldx);
+    else
+      for (uint r = begin; r < end; ++r) acc += vload16(0, X + (ulong)r * ldx);
     if (beta != 0.0f) acc += beta * vload16(0, Y);
     vstore16(acc, 0, Y);
     return;
   }
   for (uint j = 0; j < cols - c0; ++j) {
     float acc = 0.0f;
-    for (uint r = begin; r < end; ++r) acc += X[(ulong)r * ldx + j];
+    for (uint r = begin; r < end; ++r) acc += X[(ulong)r * ldx + j] * (with_w ? W[(ulong)r * ldx + j] : 1.0f);
     Y[j] = beta != 0.0f ? acc + beta * Y[j] : acc;
   }
 }

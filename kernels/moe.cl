@@ -28,16 +28,6 @@ __kernel void affine_backward_x(const uint n, const uint n_cols, CTENSOR(float, 
   }
 }
 
-// dg[c] = beta * dg[c] + sum over rows (in order) of dy[r, c] * x[r, c].
-__kernel void column_dot(const uint rows, const uint n_cols, CTENSOR(float, dy), CTENSOR(float, x),
-                         const float beta, TENSOR(float, dg)) {
-  const uint c = get_global_id(0);
-  if (c >= n_cols) return;
-  float s = 0.0f;
-  for (uint r = 0; r < rows; ++r) s += AT(dy)[(ulong)r * n_cols + c] * AT(x)[(ulong)r * n_cols + c];
-  AT(dg)[c] = beta == 0.0f ? s : beta * AT(dg)[c] + s;
-}
-
 // y[r, f] = sum_k alpha[r, k] * ye[r, k, f] (element i = (r, f)).
 __kernel void blend_forward(const uint rows, const uint K, const uint F, CTENSOR(float, ye),
                             CTENSOR(float, alpha), TENSOR(float, y)) {

@@ -6,12 +6,15 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <string>
 #include <vector>
 
 #include <unistd.h>
 
+#include "core/attention.hpp"
 #include "core/basic_ops.hpp"
+#include "core/gemm.hpp"
 #include "core/config.hpp"
 #include "core/kernel_source.hpp"
 #include "tests/support/opcase.hpp"
@@ -203,6 +206,63 @@ TEST_CASE("ops reject mismatched shapes, naming them", "[core]") {
     CHECK(std::string(e.what()).find("[4, 3]") != std::string::npos);
   }
   CHECK_THROWS_AS(bias_add(a, Tensor::zeros(d, {3}), a), ShapeError);
+}
+
+TEST_CASE("the profile times each launch by name; the flop counter counts GEMM and attention products",
+          "[core]") {
+  Device& d = test_device();
+  Tensor a = Tensor::zeros(d, {6, 5}), b = Tensor::zeros(d, {5, 7}), c = Tensor::zeros(d, {6, 7});
+  d.finish();
+  const uint64_t flops = d.counters().flops;
+  d.set_profiling(true);
+  add(c, c, c);
+  add(c, c, c);
+  gemm(a, b, c, false, false);
+  c.fill(1.0f);
+  d.set_profiling(false);
+  relu(c, c);  // after profiling: not recorded
+  const std::vector<ProfileEntry> profile = d.take_profile();
+  std::map<std::string, uint64_t> launches;
+  for (const ProfileEntry& e : profile) {
+    launches[e.what] = e.launches;
+    CHECK(e.ms >= 0.0);
+  }
+  CHECK(launches.size() == 3);
+  CHECK(launches["fill"] == 1);
+  CHECK(launches["gemm NN 6x7x5"] == 1);  // a GEMM is named by its transposes and shape
+  for (const auto& [what, n] : launches)
+    if (what != "fill" && what.rfind("gemm", 0) != 0) CHECK(n == 2);  // the two adds, by kernel name
+  CHECK(d.counters().flops - flops == 2 * 6 * 7 * 5);
+  CHECK(d.take_profile().empty());  // taken once
+  // Attention: QK^T and PV, 4 flops per (query, key) pair and head dimension; causal pairs only;
+  // the backward counted as twice the forward.
+  const size_t B = 2, T = 3, H = 2, dh = 4;
+  Tensor q = Tensor::zeros(d, {B, T, H * dh}), out = Tensor::zeros(d, {B, T, H * dh});
+  Tensor lse = Tensor::zeros(d, {B, H, T});
+  AttentionOptions causal;
+  causal.heads = H;
+  causal.causal = true;
+  const uint64_t before = d.counters().flops;
+  attention_forward(q, q, q, causal, {}, out, lse);
+  CHECK(d.counters().flops - before == 4 * B * H * (1 + 2 + 3) * dh);
+  const uint64_t before_backward = d.counters().flops;
+  attention_backward(q, q, q, out, lse, out, causal, {}, q, 0.0f, Tensor(), 0.0f, Tensor(), 0.0f);
+  CHECK(d.counters().flops - before_backward == 2 * 4 * B * H * (1 + 2 + 3) * dh);
+}
+
+TEST_CASE("device memory held: real allocations count until the pool gives them back", "[core]") {
+  Device& d = test_device();
+  const uint64_t allocations = d.counters().buffer_allocations;
+  const size_t held = d.held_bytes();
+  { Tensor t = Tensor::empty(d, {3000001}); }
+  if (d.counters().buffer_allocations > allocations)
+    CHECK(d.held_bytes() >= held + 4 * 3000001);
+  else
+    CHECK(d.held_bytes() == held);  // served from the pool
+  CHECK(d.peak_held_bytes() >= d.held_bytes());
+  const size_t pooled = d.pooled_bytes(), before_empty = d.held_bytes();
+  d.empty_pool();
+  CHECK(d.held_bytes() == before_empty - pooled);
 }
 
 TEST_CASE("launch counters count launches", "[core]") {

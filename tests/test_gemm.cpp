@@ -11,6 +11,7 @@ using namespace momp;
 MOMP_OPCASE_TEST("gemm")
 MOMP_OPCASE_TEST("gemm_batched")
 MOMP_OPCASE_TEST("bias_grad")
+MOMP_OPCASE_TEST("column_dot")
 
 namespace {
 

@@ -113,12 +113,56 @@ TEST_CASE("momp bench decode times the cached and full-prefix step models of a c
     // The cache runs the encoder once in begin(); the prefix model re-runs the whole model.
     CHECK(lines[0]["launches"].get<uint64_t>() < lines[1]["launches"].get<uint64_t>());
   }
+  // --profile: one more decode with each launch timed, its kernels by device time, and the
+  // weights-read roofline on every row.
+  const momp::test::RunResult profiled = run_command(bench + " --profile 2>&1");
+  INFO(profiled.output);
+  REQUIRE(profiled.status == 0);
+  CHECK(profiled.output.find("profile per step: device busy") != std::string::npos);
+  CHECK(profiled.output.find("roofline (reading the weights once a step") != std::string::npos);
+  CHECK(profiled.output.find("attention_forward") != std::string::npos);
   // Options of another mode are errors, not silent no-ops.
   CHECK(run_command(bench + " --filter gemm 2>&1").status == 2);
   CHECK(run_command(quoted(MOMP_BINARY) + " bench kernels --batch 2 2>&1").status == 2);
   CHECK(run_command(quoted(MOMP_BINARY) + " bench train --timing gt 2>&1").status == 2);
   const momp::test::RunResult bad = run_command(bench + " --set model.type=linear 2>&1");
   CHECK(bad.status > 0);  // a ConfigError, not a crash
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+}
+
+TEST_CASE("momp bench train times a stage cycle: model FLOPs, MFU, device memory, --profile",
+          "[train][cli]") {
+  namespace fs = std::filesystem;
+  using momp::test::quoted;
+  using momp::test::run_command;
+  const fs::path dir = fs::temp_directory_path() / ("momp_bench_train_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string config = (dir / "tiny_momp.yaml").string(), json = (dir / "bench.json").string();
+  std::ofstream(config) << tiny_momp_yaml("blend") << "training:\n  stage: {type: bcd}\n  max_steps: 100\n  model_dir: unused\n";
+  const momp::test::RunResult r =
+      run_command(quoted(MOMP_BINARY) + " bench train --config " + quoted(config) +
+                  " --batch 2 --frames 9 --src-tokens 4 --gloss-tokens 3 --src-vocab 11 --gloss-vocab 7 "
+                  "--quick --profile --json " +
+                  quoted(json) + " 2>&1");
+  INFO(r.output);
+  REQUIRE(r.status == 0);
+  CHECK(r.output.find("bcd") != std::string::npos);
+  CHECK(r.output.find("3 x the forward's GEMM + attention products") != std::string::npos);
+  CHECK(r.output.find("profile per step (one stage cycle): device busy") != std::string::npos);
+  std::ifstream in(json);
+  std::string line;
+  REQUIRE(std::getline(in, line));
+  const nlohmann::json j = nlohmann::json::parse(line);
+  // A bcd cycle freezes the gating network in F steps and the rest in G steps, so a step runs
+  // fewer products than 3x its forward; it runs more than the forward alone.
+  const double model_gflop = j["model_gflop_per_step"].get<double>(),
+               executed = j["executed_gflop_per_step"].get<double>();
+  CHECK(model_gflop > 0.0);
+  CHECK(executed > model_gflop / 3.0);
+  CHECK(executed <= model_gflop * 1.0001);
+  CHECK(j["mfu"].get<double>() > 0.0);
+  CHECK(j["device_memory_peak_bytes"].get<uint64_t>() > 0);
   std::error_code ec;
   fs::remove_all(dir, ec);
 }

@@ -61,7 +61,11 @@ std::function<int()> setup_bench(CLI::App& sub) {
           ->capture_default_str(),
       sub.add_option("--torch-python", shape->torch_python,
                      "decode, train: a python with torch (e.g. a venv with the PyPI wheel): time the PyTorch "
-                     "peer (tests/peers/momp_torch.py) beside momp and print `vs torch R`")};
+                     "peer (tests/peers/momp_torch.py) beside momp and print `vs torch R`"),
+      sub.add_flag(
+          "--profile", shape->profile,
+          "decode, train: after the timed runs, one more with each launch timed on the device; print "
+          "the kernels by device time")};
   std::vector<CLI::Option*> decode_only = {
       sub.add_option("--timing", dec->timing, "decode: gt | free")
           ->check(CLI::IsMember({"gt", "free"}))
@@ -100,6 +104,7 @@ std::function<int()> setup_bench(CLI::App& sub) {
       m.run = o->run;
       m.json_path = o->json_path;
       m.torch_python = shape->torch_python;
+      m.profile = shape->profile;
     };
     if (o->mode == "decode") {
       fill(*dec);

@@ -12,6 +12,7 @@
 #include "core/config.hpp"
 #include "core/error.hpp"
 #include "core/host_rng.hpp"
+#include "experiments/bench/peak.hpp"
 #include "experiments/data/corpus.hpp"
 #include "experiments/data/vocabulary.hpp"
 #include "experiments/eval/greedy.hpp"
@@ -90,6 +91,8 @@ int run_decode_bench(const DecodeBenchOptions& o, const DeviceOpener& open_devic
 
   std::ofstream json = open_json_lines(o.json_path);
   print_bench_header(*device, context);
+  const DevicePeaks peaks = measure_peaks(*device);
+  std::printf("peak: %.1f GFLOPS, %.1f GB/s (measured now, kernels/peak.cl)\n", peaks.gflops, peaks.gbs);
   std::printf(
       "decode: batch %zu, %zu steps, %zu source tokens, timing %s, vocab %zu/%zu; "
       "%d warm-up, then >= %d runs and >= %.2f s; untrained (Xavier) weights\n\n",
@@ -131,7 +134,19 @@ int run_decode_bench(const DecodeBenchOptions& o, const DeviceOpener& open_devic
           config.c_str(), kind.c_str(), params, s.runs, first_ms, s.median, s.min, per_step, fps,
           fps / kRealTimeFps, launches_per_step, launches_per_step / (double)o.batch,
           (unsigned long long)last.loop.host_syncs, (unsigned long long)last.loop.buffer_allocations);
+      // A step reads every weight at least once: the memory roofline of one step.
+      const double roofline_ms = 4.0 * (double)params / (peaks.gbs * 1e9) * 1e3;
+      std::printf(
+          "%-28s %-6s roofline (reading the weights once a step, %zu x 4 B / %.1f GB/s) %.3f ms/step: at "
+          "%.1fx it\n",
+          "", "", params, peaks.gbs, roofline_ms, per_step / roofline_ms);
       std::fflush(stdout);
+      if (o.profile) {
+        device->set_profiling(true);
+        const double profiled_ms = once();
+        device->set_profiling(false);
+        print_profile(device->take_profile(), steps, "step", profiled_ms / steps);
+      }
       nlohmann::json peer;
       if (!peers.is_null()) {
         const nlohmann::json& mode = peers.at("modes").at(kind);
@@ -164,6 +179,8 @@ int run_decode_bench(const DecodeBenchOptions& o, const DeviceOpener& open_devic
                   {"src_tokens", o.src_tokens},
                   {"params", params},
                   {"ms_per_step", per_step},
+                  {"roofline_ms_per_step", roofline_ms},
+                  {"peak_gbs", peaks.gbs},
                   {"frames_per_s", fps},
                   {"real_time_factor", fps / kRealTimeFps},
                   {"launches_per_frame", launches_per_step / (double)o.batch},

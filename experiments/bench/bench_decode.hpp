@@ -23,6 +23,7 @@ struct DecodeBenchOptions {
   bool prefix = false;  ///< also time the full-prefix reference (O(frames^2) decoder work)
   RunTiming run;        ///< as given; the bench resolves --quick
   std::string json_path;
+  bool profile = false;  ///< after the timed runs, one decode with per-launch device times
   /// A python with torch (a venv with the PyPI wheel): runs tests/peers/momp_torch.py
   /// bench-decode on the same config, shape and steps, with PoCL's thread count, and prints
   /// its line after each row with `vs torch R`.

@@ -14,6 +14,7 @@
 #include "core/host_rng.hpp"
 #include "core/noise.hpp"
 #include "core/optim.hpp"
+#include "experiments/bench/peak.hpp"
 #include "experiments/data/corpus.hpp"
 #include "experiments/data/vocabulary.hpp"
 #include "experiments/train/objective.hpp"
@@ -81,6 +82,9 @@ int run_train_bench(const TrainBenchOptions& o, const DeviceOpener& open_device)
   const std::vector<std::string>& configs = o.configs.empty() ? kDefaultTrainConfigs : o.configs;
   std::ofstream json = open_json_lines(o.json_path);
   print_bench_header(*device, context);
+  // The peak of this run, for the model FLOPs utilisation.
+  const DevicePeaks peaks = measure_peaks(*device);
+  std::printf("peak: %.1f GFLOPS, %.1f GB/s (measured now, kernels/peak.cl)\n", peaks.gflops, peaks.gbs);
   std::printf(
       "train: batch %zu x %zu frames, %zu source tokens, %zu glosses, vocab %zu/%zu; a run is one stage "
       "cycle; %d warm-up, then >= %d runs and >= %.2f s; untrained (Xavier) weights\n\n",
@@ -116,7 +120,7 @@ int run_train_bench(const TrainBenchOptions& o, const DeviceOpener& open_device)
     uint64_t step = 0;
     std::map<std::string, std::vector<double>> phase_ms;
     DeviceCounters step_counters{};
-    uint64_t counted_steps = 0;
+    uint64_t counted_steps = 0, forward_flops = 0;
     auto cycle = [&] {
       double total = 0;
       for (uint64_t i = 0; i < stage->cycle(); ++i, ++step) {
@@ -125,6 +129,8 @@ int run_train_bench(const TrainBenchOptions& o, const DeviceOpener& open_device)
         const auto t0 = bench_clock::now();
         Tape tape(*device);
         run_train_step(tape, model, groups, adam, flag, plan, batch, cfg, step, [&](Tape&, StepForward& f) {
+          // Called between the forward and the backward: the forward's products so far.
+          forward_flops += device->counters().flops - before.flops;
           if (noise) accumulate_feature_std(f.out.get("frames").value(), batch.targets.frames, noise_acc);
         });
         const DeviceCounters spent = counters_since(device->counters(), before);
@@ -133,6 +139,7 @@ int run_train_bench(const TrainBenchOptions& o, const DeviceOpener& open_device)
         phase_ms[plan.phase].push_back(ms);
         step_counters.launches += spent.launches;
         step_counters.host_syncs += spent.host_syncs;
+        step_counters.flops += spent.flops;
         ++counted_steps;
         total += ms;
       }
@@ -143,6 +150,7 @@ int run_train_bench(const TrainBenchOptions& o, const DeviceOpener& open_device)
     phase_ms.clear();
     step_counters = DeviceCounters{};
     counted_steps = 0;
+    forward_flops = 0;
     const Stats s = stats_of(timed_runs(cycle, run.min_time, run.min_runs));
     if (flag.read().first_bad_step >= 0)
       throw Error("momp bench train: " + config + ": a step gave NaN or Inf");
@@ -161,7 +169,24 @@ int run_train_bench(const TrainBenchOptions& o, const DeviceOpener& open_device)
         config.c_str(), cfg.stage_type.c_str(), groups.count(), s.runs, first_ms, per_step,
         phases.c_str() + 2, fps, (double)step_counters.launches / (double)counted_steps,
         (double)step_counters.host_syncs / (double)counted_steps);
+    // Model FLOPs as the issue counts them: the forward's GEMM and attention products, the
+    // backward as twice the forward (whatever a stage freezes); beside it what the step ran.
+    const double model_gflop = 3.0 * (double)forward_flops / (double)counted_steps * 1e-9;
+    const double executed_gflop = (double)step_counters.flops / (double)counted_steps * 1e-9;
+    const double mfu = model_gflop / (per_step * 1e-3) / peaks.gflops;
+    const double peak_mib = (double)device->peak_held_bytes() / (1 << 20);
+    std::printf(
+        "%-28s model FLOPs %.2f GFLOP/step (3 x the forward's GEMM + attention products), executed %.2f; MFU "
+        "%.1f%% = model FLOPs / step time / peak; device memory peak %.0f MiB\n",
+        "", model_gflop, executed_gflop, 100.0 * mfu, peak_mib);
     std::fflush(stdout);
+    if (o.profile) {
+      device->set_profiling(true);
+      const double profiled_ms = cycle();
+      device->set_profiling(false);
+      print_profile(device->take_profile(), (double)stage->cycle(), "step (one stage cycle)",
+                    profiled_ms / (double)stage->cycle());
+    }
     nlohmann::json peer;
     if (!o.torch_python.empty()) {
       peer = train_torch_peer(o, config, context.threads);
@@ -188,6 +213,11 @@ int run_train_bench(const TrainBenchOptions& o, const DeviceOpener& open_device)
                 {"ms_per_phase", per_phase},
                 {"frames_per_s", fps},
                 {"launches_per_step", (double)step_counters.launches / (double)counted_steps},
+                {"model_gflop_per_step", model_gflop},
+                {"executed_gflop_per_step", executed_gflop},
+                {"peak_gflops", peaks.gflops},
+                {"mfu", mfu},
+                {"device_memory_peak_bytes", device->peak_held_bytes()},
                 {"host_syncs_per_step", (double)step_counters.host_syncs / (double)counted_steps}});
       json << j.dump() << "\n";
     }

@@ -22,6 +22,7 @@ struct TrainBenchOptions {
   size_t src_vocab = 2892, gloss_vocab = 1089;  ///< PHOENIX14T train's sizes
   RunTiming run;
   std::string json_path;
+  bool profile = false;  ///< after the timed runs, one stage cycle with per-launch device times
   /// A python with torch (a venv with the PyPI wheel): runs tests/peers/momp_torch.py
   /// bench-train on the same config and shape, with PoCL's thread count, and prints the ratio.
   std::string torch_python;

@@ -56,6 +56,36 @@ nlohmann::json bench_json(const Device& device, const BenchContext& context, con
           {"stddev_ms", stats.stddev}};
 }
 
+void print_profile(const std::vector<ProfileEntry>& entries, double runs, const char* per, double wall_ms,
+                   size_t top) {
+  double busy = 0;
+  uint64_t launches = 0;
+  for (const ProfileEntry& e : entries) {
+    busy += e.ms;
+    launches += e.launches;
+  }
+  busy /= runs;
+  std::printf("  profile per %s: device busy %.2f ms of %.2f ms wall (%.0f%%), %.1f launches\n", per, busy,
+              wall_ms, 100.0 * busy / wall_ms, (double)launches / runs);
+  std::printf("  %10s %7s %9s  %s\n", "ms", "share", "launches", "kernel");
+  double rest_ms = 0;
+  uint64_t rest_launches = 0;
+  for (size_t i = 0; i < entries.size(); ++i) {
+    const ProfileEntry& e = entries[i];
+    if (i >= top) {
+      rest_ms += e.ms;
+      rest_launches += e.launches;
+      continue;
+    }
+    std::printf("  %10.3f %6.1f%% %9.1f  %s\n", e.ms / runs, 100.0 * e.ms / runs / busy,
+                (double)e.launches / runs, e.what.c_str());
+  }
+  if (entries.size() > top)
+    std::printf("  %10.3f %6.1f%% %9.1f  (%zu more)\n", rest_ms / runs, 100.0 * rest_ms / runs / busy,
+                (double)rest_launches / runs, entries.size() - top);
+  std::fflush(stdout);
+}
+
 std::ofstream open_json_lines(const std::string& path) {
   std::ofstream json;
   if (path.empty()) return json;

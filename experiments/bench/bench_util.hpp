@@ -15,10 +15,9 @@
 namespace momp {
 
 class Device;
+struct ProfileEntry;
 /// How a benchmark gets the device: the CLI passes its process-wide opener (experiments/app).
 using DeviceOpener = std::function<std::shared_ptr<Device>()>;
-
-class Device;
 
 using bench_clock = std::chrono::steady_clock;
 
@@ -54,6 +53,13 @@ void print_bench_header(const Device& device, const BenchContext& context);
 /// first_call_ms and the run statistics (min_ms, median_ms, mean_ms, stddev_ms).
 nlohmann::json bench_json(const Device& device, const BenchContext& context, const RunTiming& timing,
                           const Stats& stats, double first_call_ms);
+
+/// The --profile table: the `top` kernels by device time per `per` (a step) over `runs`
+/// profiled ones, each with its share of the device time and launches per step, then the rest
+/// summed; first the device's busy time beside the profiled run's wall time `wall_ms` per step
+/// (the difference is host time between launches).
+void print_profile(const std::vector<ProfileEntry>& entries, double runs, const char* per, double wall_ms,
+                   size_t top = 25);
 
 /// The --json file, or a closed stream when `path` is empty; ConfigError if it cannot be written.
 std::ofstream open_json_lines(const std::string& path);

@@ -348,62 +348,76 @@ std::vector<std::unique_ptr<OpCase>> make_gemm_batched(CaseScope scope) {
   return cases;
 }
 
-// ---- bias_grad ----
+// ---- bias_grad and column_dot ----
 
-class BiasGradCase : public OpCase {
+// bias_grad: db = beta db + column sums of dy; with_x (column_dot): dg = beta dg + column sums
+// of dy * x. One case class: the two share the kernel and its chunked order.
+class ColumnSumCase : public OpCase {
  public:
-  BiasGradCase(size_t rows, size_t cols, float beta) : rows_(rows), cols_(cols), beta_(beta) {}
+  ColumnSumCase(size_t rows, size_t cols, float beta, bool with_x)
+      : rows_(rows), cols_(cols), beta_(beta), with_x_(with_x) {}
   std::string params() const override {
     return "rows=" + std::to_string(rows_) + ",cols=" + std::to_string(cols_) +
            (beta_ != 0 ? ",beta=0.5" : "");
   }
   void setup(Device& d) override {
-    HostRng rng(rows_ * 613 + cols_);
+    HostRng rng(rows_ * 613 + cols_ + (with_x_ ? 7 : 0));
     dy_ = rng.uniform_vector(rows_ * cols_);
+    x_ = with_x_ ? rng.uniform_vector(rows_ * cols_) : std::vector<float>(rows_ * cols_, 1.0f);
     db0_ = rng.uniform_vector(cols_);
     dy_t_ = Tensor::from_host(d, {rows_, cols_}, dy_);
+    x_t_ = Tensor::from_host(d, {rows_, cols_}, x_);
     db_ = GuardedTensor(d, {cols_});
     db_.tensor().copy_from_host(db0_);
   }
-  void run() override { bias_grad(dy_t_, db_, beta_); }
+  void run() override {
+    if (with_x_)
+      column_dot(dy_t_, x_t_, db_, beta_);
+    else
+      bias_grad(dy_t_, db_, beta_);
+  }
   CloseReport check() override {
     std::vector<double> ref(cols_);
     double mag = 0;
     for (size_t j = 0; j < cols_; ++j) {
       double s = 0, m = 0;
       for (size_t r = 0; r < rows_; ++r) {
-        s += dy_[r * cols_ + j];
-        m += std::fabs(dy_[r * cols_ + j]);
+        const double v = (double)dy_[r * cols_ + j] * x_[r * cols_ + j];
+        s += v;
+        m += std::fabs(v);
       }
       ref[j] = s + beta_ * db0_[j];
       mag = std::max(mag, m + std::fabs(beta_ * db0_[j]));
     }
-    // Tolerance: a float32 sum of `rows` terms (in chunks, then the chunk sums) is within
-    // (rows + 2) * u * sum|x| of the exact sum.
-    const double atol = (rows_ + 2) * kUnit * mag;
+    // Tolerance: a float32 sum of `rows` terms (each product rounded once; in chunks, then the
+    // chunk sums) is within (rows + 3) * u * sum|x| of the exact sum.
+    const double atol = (rows_ + 3) * kUnit * mag;
     return merge({require_close(db_.tensor().to_host(), ref, 0.0, std::max(atol, 1e-30), "db"),
                   db_.check_guards("db")});
   }
-  double bytes() const override { return 4.0 * (rows_ * cols_ + cols_); }
+  double bytes() const override { return 4.0 * ((with_x_ ? 2 : 1) * rows_ * cols_ + cols_); }
 
  private:
   size_t rows_, cols_;
   float beta_;
-  std::vector<float> dy_, db0_;
-  Tensor dy_t_;
+  bool with_x_;
+  std::vector<float> dy_, x_, db0_;
+  Tensor dy_t_, x_t_;
   GuardedTensor db_;
 };
 
-std::vector<std::unique_ptr<OpCase>> make_bias_grad(CaseScope scope) {
+std::vector<std::unique_ptr<OpCase>> make_column_sums(CaseScope scope, bool with_x) {
   std::vector<std::unique_ptr<OpCase>> cases;
   if (scope == CaseScope::test) {
     for (auto [r, c] : std::vector<std::pair<size_t, size_t>>{
              {1, 1}, {7, 33}, {64, 16}, {65, 151}, {4097, 7}, {300, 1089}, {0, 5}})
-      for (float beta : {0.0f, 0.5f}) cases.push_back(std::make_unique<BiasGradCase>(r, c, beta));
+      for (float beta : {0.0f, 0.5f}) cases.push_back(std::make_unique<ColumnSumCase>(r, c, beta, with_x));
     return cases;
   }
-  for (size_t cols : {128, 151, 256, 512, 1089})
-    cases.push_back(std::make_unique<BiasGradCase>(4096, cols, 0.0f));
+  // bias_grad: the Linears' widths; column_dot: the grouped layer norms (K x 128 experts).
+  for (size_t cols :
+       with_x ? std::vector<size_t>{512, 1024, 1280} : std::vector<size_t>{128, 151, 256, 512, 1089})
+    cases.push_back(std::make_unique<ColumnSumCase>(with_x ? 3200 : 4096, cols, 0.0f, with_x));
   return cases;
 }
 
@@ -413,7 +427,11 @@ MOMP_REGISTER(OpCaseFamily, "gemm_batched",
               OpCaseFamily{"batched GEMM: 3-D, shared B, per-batch bias, attention heads",
                            make_gemm_batched});
 MOMP_REGISTER(OpCaseFamily, "bias_grad",
-              OpCaseFamily{"db = sum over rows of dy (Linear bias gradient)", make_bias_grad});
+              OpCaseFamily{"db = sum over rows of dy (Linear bias gradient)",
+                           [](CaseScope scope) { return make_column_sums(scope, false); }});
+MOMP_REGISTER(OpCaseFamily, "column_dot",
+              OpCaseFamily{"dg = sum over rows of dy * x (grouped layer norm gain gradient)",
+                           [](CaseScope scope) { return make_column_sums(scope, true); }});
 
 }  // namespace
 }  // namespace momp
