@@ -70,10 +70,10 @@ void put(const Reproducer& rep, const RunSpec& run, const json& result) {
 
 }  // namespace
 
-TEST_CASE("reproduce: table2 at small scale plans 3 seeds per row and the control corpus once, seed 0 first",
+TEST_CASE("reproduce: table2 at full scale plans 3 seeds per row and the control corpus once, seed 0 first",
           "[reproduce]") {
   TempDir dir("reproduce-plan");
-  ReproduceOptions o = options(dir, "small", kTableConfigs);
+  ReproduceOptions o = options(dir, "full", kTableConfigs);
   Reproducer rep(test_device(), o);
   const std::vector<RunSpec> runs = rep.plan_runs({"table2"});
   REQUIRE(runs.size() == 6 * 3 + 6);
@@ -92,6 +92,28 @@ TEST_CASE("reproduce: table2 at small scale plans 3 seeds per row and the contro
   o.seeds = 2;
   CHECK(Reproducer(test_device(), o).plan_runs({"table1"}).size() == 5 * 2);
   CHECK_THROWS_WITH(rep.plan_runs({"table9"}), Catch::Contains("unknown table 'table9'"));
+}
+
+TEST_CASE("reproduce: the small scale plans one seed a row and halves every model width", "[reproduce]") {
+  TempDir dir("reproduce-small");
+  ReproduceOptions o = options(dir, "small", kTableConfigs);
+  CHECK(Reproducer(test_device(), o).plan_runs({"table2"}).size() == 6 + 6);
+  ConfigNode pt = ConfigNode::load_file(kTableConfigs + "/pt_g2p.yaml");
+  divide_model_widths(pt, scale_recipe("small").width_divisor);
+  CHECK(pt.section("model").section("encoder").require_size("hidden_size") == 256);
+  CHECK(pt.section("model").section("decoder").require_size("ff_size") == 1024);
+  CHECK(pt.section("model").section("decoder").section("embeddings").require_size("embedding_dim") == 256);
+  ConfigNode momp = ConfigNode::load_file(kTableConfigs + "/momp_g2p.yaml");
+  divide_model_widths(momp, 2);
+  CHECK(momp.section("model").section("pose_head").section("expert").require_size("hidden_size") == 64);
+  CHECK(momp.section("model").section("pose_head").section("gating").require_size("ff_size") == 256);
+  CHECK(momp.section("model").section("pose_head").require_size("num_experts") == 8);  // not a width
+  CHECK(momp.section("training").require_size("batch_size") == 32);
+  // A divisor that does not divide a width names the file and the key.
+  ConfigNode odd = ConfigNode::load_file(kTableConfigs + "/pt_g2p.yaml");
+  CHECK_THROWS_WITH(divide_model_widths(odd, 3), Catch::Contains("pt_g2p.yaml") &&
+                                                     Catch::Contains("model.encoder.hidden_size") &&
+                                                     Catch::Contains("does not divide 512"));
 }
 
 TEST_CASE(
@@ -131,9 +153,9 @@ TEST_CASE(
     "complete",
     "[reproduce]") {
   TempDir dir("reproduce-table");
-  ReproduceOptions o = options(dir, "small", kTableConfigs);
+  ReproduceOptions o = options(dir, "full", kTableConfigs);
   Reproducer rep(test_device(), o);
-  // Table 1 at small scale: K = 8 has 3 seeds (it is Table 2's MOMP), the other K one.
+  // Table 1 at full scale: K = 8 has 3 seeds (it is Table 2's MOMP), the other K one.
   put(rep, {"momp_g2p", kCorpus, 0, false}, made_up_result(rep, {"momp_g2p", kCorpus, 0, false}, 10.0));
   put(rep, {"momp_g2p", kCorpus, 1, false}, made_up_result(rep, {"momp_g2p", kCorpus, 1, false}, 12.0));
   std::string md = table_markdown(rep, "table1");

@@ -20,6 +20,31 @@
 
 namespace momp::reproduce {
 
+namespace {
+
+void divide_widths(ConfigNode& root, const ConfigNode& node, const std::string& where, size_t divisor) {
+  for (const std::string& key : node.keys()) {
+    const ConfigNode child = node.child(key);
+    const std::string path = where + "." + key;
+    if (child.is_map()) {
+      divide_widths(root, child, path, divisor);
+    } else if (key == "hidden_size" || key == "ff_size" || key == "embedding_dim") {
+      const size_t width = node.require_size(key);
+      if (width % divisor != 0)
+        node.fail(key, "the scale divides every width by " + std::to_string(divisor) +
+                           ", which does not divide " + std::to_string(width));
+      root.apply_override(path + "=" + std::to_string(width / divisor));
+    }
+  }
+}
+
+}  // namespace
+
+void divide_model_widths(ConfigNode& root, size_t divisor) {
+  MOMP_CHECK(divisor >= 1, "divide_model_widths: divisor 0");
+  if (divisor > 1) divide_widths(root, root.section("model"), "model", divisor);
+}
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 
@@ -57,10 +82,12 @@ void train(Device& device, const ConfigNode& root, const std::string& run_dir, s
 }
 
 /// The row or evaluator config `stem` with the scale's recipe applied: the corpus, the
-/// overrides, the seed and the run directory.
+/// overrides, the widths (rows only: width_divisor > 1), the seed and the run directory.
 ConfigNode scaled_config(const std::string& path, const std::vector<std::string>& overrides,
-                         const std::string& corpus_dir, const std::string& run_dir, int seed) {
+                         const std::string& corpus_dir, const std::string& run_dir, int seed,
+                         size_t width_divisor = 1) {
   ConfigNode root = ConfigNode::load_file(path);
+  if (width_divisor > 1) divide_model_widths(root, width_divisor);
   if (!corpus_dir.empty())
     for (const char* split : synth::kSplits)
       root.apply_override(std::string("data.") + split + "=" + (fs::path(corpus_dir) / split).string());
@@ -208,7 +235,7 @@ std::string Reproducer::ensure_corpus(const std::string& corpus) {
   const std::string cfg_path = corpus_config(corpus);
   const std::string dir =
       (fs::path(options_.work_dir) / recipe_.name / "corpora" /
-       (corpus + "-" + short_hash(file_hash(cfg_path)) + "-v" + std::to_string(recipe_.version)))
+       (corpus + "-" + short_hash(file_hash(cfg_path)) + "-v" + std::to_string(recipe_.data_version)))
           .string();
   // A OneShotOutputDir appears whole or not at all, so its last file means it is complete.
   if (fs::exists(fs::path(dir) / "test.skels")) return dir;
@@ -242,7 +269,7 @@ std::string Reproducer::corpus_label(const std::string& corpus, const std::strin
 json Reproducer::evaluator_key(const std::string& corpus) const {
   const std::string path = config_path(kEvaluatorConfig);
   json key = {{"scale", recipe_.name},
-              {"recipe_version", recipe_.version},
+              {"recipe_version", recipe_.data_version},  // the evaluator's own recipe
               {"evaluator_hash", file_hash(path)},
               {"corpus", corpus_label(corpus, kEvaluatorConfig)}};
   if (on_synth_data(ConfigNode::load_file(path))) key["corpus_hash"] = file_hash(corpus_config(corpus));
@@ -284,7 +311,7 @@ std::string Reproducer::ensure_evaluator(const std::string& corpus) {
 
   const std::string run_dir = (fs::path(options_.work_dir) / recipe_.name / label /
                                (std::string(kEvaluatorConfig) + "-" + short_hash(file_hash(path)) + "-v" +
-                                std::to_string(recipe_.version)))
+                                std::to_string(recipe_.data_version)))
                                   .string();
   const std::string result_file = evaluator_result_path(corpus);
   const auto t0 = std::chrono::steady_clock::now();
@@ -339,8 +366,9 @@ json Reproducer::ensure(const RunSpec& run) {
                                (run.config + "-" + short_hash(file_hash(path)) + "-v" +
                                 std::to_string(recipe_.version) + "-s" + std::to_string(run.seed)))
                                   .string();
-  const ConfigNode root = scaled_config(path, recipe_.row_overrides,
-                                        synth_data ? ensure_corpus(run.corpus) : "", run_dir, run.seed);
+  const ConfigNode root =
+      scaled_config(path, recipe_.row_overrides, synth_data ? ensure_corpus(run.corpus) : "", run_dir,
+                    run.seed, recipe_.width_divisor);
   train(device_, root, run_dir, options_.log);
   const double train_seconds = seconds_since(t0);
 

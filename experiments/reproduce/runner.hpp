@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/config.hpp"
 #include "core/device.hpp"
 #include "core/error.hpp"
 #include "experiments/reproduce/tables.hpp"
@@ -47,6 +48,11 @@ std::string file_hash(const std::string& path);
 /// FNV-1a 64 over a checkpoint's model tensors (names, shapes, values; not the Adam moments or
 /// the metadata), 16 hex digits: the identity of an evaluator's weights.
 std::string weights_hash(const std::string& checkpoint);
+
+/// Divides every hidden_size, ff_size and embedding_dim under the model: section of `root` by
+/// `divisor` (a scale's width_divisor); a width it does not divide is a ConfigError naming the
+/// file, line and key.
+void divide_model_widths(ConfigNode& root, size_t divisor);
 
 /// One run of a table.
 struct RunSpec {

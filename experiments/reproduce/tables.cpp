@@ -102,19 +102,28 @@ std::vector<ScaleRecipe> make_recipes() {
   r[0].summary = "CI smoke test: 160/16/16 sentences, 24 steps at batch 8, an evaluator of 40 steps";
 
   r[1].name = "small";
-  r[1].version = 1;
+  // Version 2: version 1 (the rows' own widths, 500 steps, 3 seeds for Tables 2, 4, 5) read
+  // back at BLEU-4 0.00; a pilot with halved widths read 1.55 at 2000 steps and 2.72 at 3000
+  // (docs/reproduce.md, Scales). 3000 steps fit the 8 hours with one seed per row.
+  r[1].version = 2;
+  r[1].data_version = 1;
+  r[1].width_divisor = 2;
   r[1].sentences = {0, 200, 200};
-  r[1].row_overrides = {
-      "data.skip_frames=2",           "training.max_steps=500",           "training.batch_size=32",
-      "training.validation_freq=250", "training.validation_sentences=32", "training.logging_freq=100"};
+  r[1].row_overrides = {"data.skip_frames=2",
+                        "training.max_steps=3000",
+                        "training.batch_size=32",
+                        "training.validation_freq=1000",
+                        "training.validation_sentences=32",
+                        "training.logging_freq=250"};
   r[1].evaluator_overrides = {"data.skip_frames=2", "training.max_steps=4000", "training.batch_size=32",
                               "training.validation_freq=1000", "training.logging_freq=500"};
-  r[1].main_seeds = 3;
+  r[1].main_seeds = 1;
   r[1].sweep_seeds = 1;
   r[1].bleu4_floor = 10;
   r[1].summary =
-      "all 7096 training sentences, the first 200 of dev and of test, skip_frames 2, 500 steps at batch 32, "
-      "an evaluator of 4000 steps";
+      "all 7096 training sentences, the first 200 of dev and of test, skip_frames 2, every model width "
+      "halved, "
+      "3000 steps at batch 32, one seed, an evaluator of 4000 steps";
 
   r[2].name = "full";
   r[2].version = 1;

@@ -48,7 +48,15 @@ constexpr const char* kEvaluatorConfig = "bt_eval";
 /// anything here changes, which invalidates that scale's results on purpose.
 struct ScaleRecipe {
   std::string name;  ///< tiny | small | full
+  /// The rows' recipe version: row results are keyed by it, so bumping it retrains every row.
   int version = 1;
+  /// The version of the corpus subset and the evaluator's recipe (sentences,
+  /// evaluator_overrides): the corpus and the evaluator are keyed by it, so a change to the
+  /// rows' recipe alone keeps the committed evaluator.
+  int data_version = 1;
+  /// Every hidden_size, ff_size and embedding_dim in a row's model: is divided by this (rows
+  /// only, not the evaluator).
+  size_t width_divisor = 1;
   /// Sentences of each synthetic split (train, dev, test); 0 = the whole split.
   std::array<size_t, 3> sentences{0, 0, 0};
   std::vector<std::string> row_overrides;        ///< `--set` assignments for every pose row
