@@ -24,6 +24,7 @@ DeviceCounters counters_since(const DeviceCounters& now, const DeviceCounters& b
   d.program_builds = now.program_builds - before.program_builds;
   d.program_cache_hits = now.program_cache_hits - before.program_cache_hits;
   d.flops = now.flops - before.flops;
+  d.gemm_b_bytes = now.gemm_b_bytes - before.gemm_b_bytes;
   return d;
 }
 

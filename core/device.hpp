@@ -69,6 +69,9 @@ struct DeviceCounters {
   /// Arithmetic of the products launched: 2 M N K per GEMM, 4 B H Tq Tk Dh per attention
   /// forward (half that when causal) and twice the forward's per attention backward.
   uint64_t flops = 0;
+  /// Bytes of the GEMMs' B operands (4 K N per distinct matrix): in a decoding step, whose
+  /// GEMMs are its Linears, the weights it reads.
+  uint64_t gemm_b_bytes = 0;
 };
 
 /// Launches of one kernel (or of fills) in a profile, with their summed device time.

@@ -137,6 +137,8 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   Device& dev = c.device();
   const size_t batches = outer * inner;
   dev.counters().flops += 2ull * s.m * s.n * s.k * batches;
+  dev.counters().gemm_b_bytes +=
+      4ull * s.k * s.n * (s.b.stride_outer ? outer : 1) * (s.b.stride_inner ? inner : 1);
   // The profile's name for this product: the kernel, its transposes, M x N x K and the batch.
   auto label = [&](const char* kernel) {
     if (!dev.profiling()) return;

@@ -30,3 +30,16 @@ __kernel void copy_peak(const uint n16, const uint chunk, CTENSOR(float, x), TEN
   const uint end = min(n16, begin + chunk);
   for (uint i = begin; i < end; ++i) vstore16(vload16(i, AT(x)), i, AT(y));
 }
+
+// out[item] = the sum of `chunk` consecutive float16 vectors of x (streaming reads per thread,
+// one float written per work-item). Reads 64 * n16 bytes: the bound of a pass that only reads,
+// such as a decoding step reading its weights.
+__kernel void read_peak(const uint n16, const uint chunk, CTENSOR(float, x), TENSOR(float, out)) {
+  const uint begin = get_global_id(0) * chunk;
+  const uint end = min(n16, begin + chunk);
+  float16 acc = (float16)(0.0f);
+  for (uint i = begin; i < end; ++i) acc += vload16(i, AT(x));
+  if (begin < n16)
+    AT(out)[get_global_id(0)] = ((acc.s0 + acc.s1) + (acc.s2 + acc.s3)) + ((acc.s4 + acc.s5) + (acc.s6 + acc.s7)) +
+                                ((acc.s8 + acc.s9) + (acc.sa + acc.sb)) + ((acc.sc + acc.sd) + (acc.se + acc.sf));
+}

@@ -17,6 +17,7 @@
 #include "core/gemm.hpp"
 #include "core/config.hpp"
 #include "core/kernel_source.hpp"
+#include "experiments/bench/peak.hpp"
 #include "tests/support/opcase.hpp"
 #include "tests/test_device.hpp"
 
@@ -213,7 +214,7 @@ TEST_CASE("the profile times each launch by name; the flop counter counts GEMM a
   Device& d = test_device();
   Tensor a = Tensor::zeros(d, {6, 5}), b = Tensor::zeros(d, {5, 7}), c = Tensor::zeros(d, {6, 7});
   d.finish();
-  const uint64_t flops = d.counters().flops;
+  const uint64_t flops = d.counters().flops, b_bytes = d.counters().gemm_b_bytes;
   d.set_profiling(true);
   add(c, c, c);
   add(c, c, c);
@@ -233,6 +234,7 @@ TEST_CASE("the profile times each launch by name; the flop counter counts GEMM a
   for (const auto& [what, n] : launches)
     if (what != "fill" && what.rfind("gemm", 0) != 0) CHECK(n == 2);  // the two adds, by kernel name
   CHECK(d.counters().flops - flops == 2 * 6 * 7 * 5);
+  CHECK(d.counters().gemm_b_bytes - b_bytes == 4 * 5 * 7);
   CHECK(d.take_profile().empty());  // taken once
   // Attention: QK^T and PV, 4 flops per (query, key) pair and head dimension; causal pairs only;
   // the backward counted as twice the forward.
@@ -248,6 +250,32 @@ TEST_CASE("the profile times each launch by name; the flop counter counts GEMM a
   const uint64_t before_backward = d.counters().flops;
   attention_backward(q, q, q, out, lse, out, causal, {}, q, 0.0f, Tensor(), 0.0f, Tensor(), 0.0f);
   CHECK(d.counters().flops - before_backward == 2 * 4 * B * H * (1 + 2 + 3) * dh);
+}
+
+TEST_CASE("the peak micro-kernels copy and sum what they read", "[core]") {
+  Device& d = test_device();
+  const unsigned n16 = 100, chunk = 8;  // 13 work-items, the last one short
+  HostRng rng(5);
+  const std::vector<float> x = rng.uniform_vector(n16 * 16);
+  Tensor xt = Tensor::from_host(d, {n16 * 16}, x), y = Tensor::zeros(d, {n16 * 16});
+  const size_t items = (n16 + chunk - 1) / chunk;
+  Tensor sums = Tensor::zeros(d, {items});
+  d.kernel("peak", "copy_peak").launch(Range(items), Range(1), n16, chunk, xt, y);
+  d.kernel("peak", "read_peak").launch(Range(items), Range(1), n16, chunk, xt, sums);
+  CHECK(y.to_host() == x);
+  const std::vector<float> got = sums.to_host();
+  for (size_t i = 0; i < items; ++i) {
+    double ref = 0, mag = 0;
+    for (size_t j = i * chunk * 16; j < std::min<size_t>(n16, (i + 1) * chunk) * 16; ++j) {
+      ref += x[j];
+      mag += std::fabs(x[j]);
+    }
+    CHECK(std::fabs(got[i] - ref) <= 1e-5 * mag);
+  }
+  const DevicePeaks p = measure_peaks(d, 1);
+  CHECK(p.gflops > 0.0);
+  CHECK(p.gbs > 0.0);
+  CHECK(p.read_gbs > 0.0);
 }
 
 TEST_CASE("device memory held: real allocations count until the pool gives them back", "[core]") {

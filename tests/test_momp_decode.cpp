@@ -119,7 +119,7 @@ TEST_CASE("momp bench decode times the cached and full-prefix step models of a c
   INFO(profiled.output);
   REQUIRE(profiled.status == 0);
   CHECK(profiled.output.find("profile per step: device busy") != std::string::npos);
-  CHECK(profiled.output.find("roofline (reading the weights once a step") != std::string::npos);
+  CHECK(profiled.output.find("roofline: the step's GEMMs read") != std::string::npos);
   CHECK(profiled.output.find("attention_forward") != std::string::npos);
   // Options of another mode are errors, not silent no-ops.
   CHECK(run_command(bench + " --filter gemm 2>&1").status == 2);
@@ -139,7 +139,8 @@ TEST_CASE("momp bench train times a stage cycle: model FLOPs, MFU, device memory
   const fs::path dir = fs::temp_directory_path() / ("momp_bench_train_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   const std::string config = (dir / "tiny_momp.yaml").string(), json = (dir / "bench.json").string();
-  std::ofstream(config) << tiny_momp_yaml("blend") << "training:\n  stage: {type: bcd}\n  max_steps: 100\n  model_dir: unused\n";
+  std::ofstream(config) << tiny_momp_yaml("blend")
+                        << "training:\n  stage: {type: bcd}\n  max_steps: 100\n  model_dir: unused\n";
   const momp::test::RunResult r =
       run_command(quoted(MOMP_BINARY) + " bench train --config " + quoted(config) +
                   " --batch 2 --frames 9 --src-tokens 4 --gloss-tokens 3 --src-vocab 11 --gloss-vocab 7 "

@@ -92,7 +92,8 @@ int run_decode_bench(const DecodeBenchOptions& o, const DeviceOpener& open_devic
   std::ofstream json = open_json_lines(o.json_path);
   print_bench_header(*device, context);
   const DevicePeaks peaks = measure_peaks(*device);
-  std::printf("peak: %.1f GFLOPS, %.1f GB/s (measured now, kernels/peak.cl)\n", peaks.gflops, peaks.gbs);
+  std::printf("peak: %.1f GFLOPS, %.1f GB/s copy, %.1f GB/s read (measured now, kernels/peak.cl)\n",
+              peaks.gflops, peaks.gbs, peaks.read_gbs);
   std::printf(
       "decode: batch %zu, %zu steps, %zu source tokens, timing %s, vocab %zu/%zu; "
       "%d warm-up, then >= %d runs and >= %.2f s; untrained (Xavier) weights\n\n",
@@ -134,12 +135,15 @@ int run_decode_bench(const DecodeBenchOptions& o, const DeviceOpener& open_devic
           config.c_str(), kind.c_str(), params, s.runs, first_ms, s.median, s.min, per_step, fps,
           fps / kRealTimeFps, launches_per_step, launches_per_step / (double)o.batch,
           (unsigned long long)last.loop.host_syncs, (unsigned long long)last.loop.buffer_allocations);
-      // A step reads every weight at least once: the memory roofline of one step.
-      const double roofline_ms = 4.0 * (double)params / (peaks.gbs * 1e9) * 1e3;
+      // A step reads its weights (the B operands of its GEMMs, counted at launch) at least once:
+      // the memory roofline of one step, at the read-only bandwidth measured in this run.
+      const double weight_mb = (double)last.loop.gemm_b_bytes / steps * 1e-6;
+      const double roofline_ms = weight_mb * 1e6 / (peaks.read_gbs * 1e9) * 1e3;
       std::printf(
-          "%-28s %-6s roofline (reading the weights once a step, %zu x 4 B / %.1f GB/s) %.3f ms/step: at "
-          "%.1fx it\n",
-          "", "", params, peaks.gbs, roofline_ms, per_step / roofline_ms);
+          "%-28s %-6s roofline: the step's GEMMs read %.1f MB of weights, %.3f ms at %.1f GB/s (read peak); "
+          "the "
+          "step takes %.1fx that\n",
+          "", "", weight_mb, roofline_ms, peaks.read_gbs, per_step / roofline_ms);
       std::fflush(stdout);
       if (o.profile) {
         device->set_profiling(true);
@@ -180,7 +184,8 @@ int run_decode_bench(const DecodeBenchOptions& o, const DeviceOpener& open_devic
                   {"params", params},
                   {"ms_per_step", per_step},
                   {"roofline_ms_per_step", roofline_ms},
-                  {"peak_gbs", peaks.gbs},
+                  {"weight_mb_per_step", weight_mb},
+                  {"peak_read_gbs", peaks.read_gbs},
                   {"frames_per_s", fps},
                   {"real_time_factor", fps / kRealTimeFps},
                   {"launches_per_frame", launches_per_step / (double)o.batch},

@@ -84,7 +84,8 @@ int run_train_bench(const TrainBenchOptions& o, const DeviceOpener& open_device)
   print_bench_header(*device, context);
   // The peak of this run, for the model FLOPs utilisation.
   const DevicePeaks peaks = measure_peaks(*device);
-  std::printf("peak: %.1f GFLOPS, %.1f GB/s (measured now, kernels/peak.cl)\n", peaks.gflops, peaks.gbs);
+  std::printf("peak: %.1f GFLOPS, %.1f GB/s copy, %.1f GB/s read (measured now, kernels/peak.cl)\n",
+              peaks.gflops, peaks.gbs, peaks.read_gbs);
   std::printf(
       "train: batch %zu x %zu frames, %zu source tokens, %zu glosses, vocab %zu/%zu; a run is one stage "
       "cycle; %d warm-up, then >= %d runs and >= %.2f s; untrained (Xavier) weights\n\n",

@@ -38,6 +38,10 @@ DevicePeaks measure_peaks(Device& device, int repeats) {
     Kernel k = device.kernel("peak", "copy_peak");
     double s = best_seconds([&] { k.launch(Range(n16 / chunk), Range(64), (unsigned)n16, chunk, x, y); });
     p.gbs = 2.0 * 64.0 * (double)n16 / s * 1e-9;
+    Tensor sums = Tensor::empty(device, {n16 / chunk});
+    Kernel r = device.kernel("peak", "read_peak");
+    s = best_seconds([&] { r.launch(Range(n16 / chunk), Range(64), (unsigned)n16, chunk, x, sums); });
+    p.read_gbs = 64.0 * (double)n16 / s * 1e-9;
   }
   return p;
 }
