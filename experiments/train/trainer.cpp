@@ -179,6 +179,7 @@ struct Trainer::State {
   std::vector<uint64_t> term_counts;
   uint64_t window_steps = 0, window_frames = 0;
   Clock::time_point window_start;
+  double window_excluded = 0.0;  ///< seconds of the window spent validating, not training
   double train_seconds = 0.0;
   uint64_t train_steps_timed = 0;
   std::map<std::string, double> last_window_terms;
@@ -385,6 +386,7 @@ TrainResult Trainer::run() {
   };
 
   auto validate = [&]() {
+    const Clock::time_point validation_start = Clock::now();
     json line;
     line["step"] = s.step;
     line["epoch"] = s.step / per_epoch;
@@ -467,11 +469,14 @@ TrainResult Trainer::run() {
     if (tty) std::fprintf(s.options.log, "\n");
     s.say("validation step " + std::to_string(s.step) + ": " + v.summary + (best ? " (best)" : "") + ", lr " +
           short_number(s.adam->lr(s.cfg.stop_group)) + ", saved " + path);
-    s.window_start = Clock::now();  // the next window times training steps only
+    // The window times training steps only: a validation inside it is taken out, and the
+    // steps before it stay counted (resetting the start here divided them by the time since).
+    s.window_excluded += std::chrono::duration<double>(Clock::now() - validation_start).count();
   };
 
   auto report_window = [&](const std::vector<float>& sums) {
-    const double secs = std::chrono::duration<double>(Clock::now() - s.window_start).count();
+    const double secs = std::max(
+        1e-9, std::chrono::duration<double>(Clock::now() - s.window_start).count() - s.window_excluded);
     s.train_seconds += secs;
     s.train_steps_timed += s.window_steps;
     std::ostringstream line;
@@ -494,6 +499,7 @@ TrainResult Trainer::run() {
       s.say(line.str());
     s.window_steps = s.window_frames = 0;
     s.window_start = Clock::now();
+    s.window_excluded = 0.0;
     if (s.term_sums.defined()) s.term_sums.fill_zero();
     std::fill(s.term_counts.begin(), s.term_counts.end(), 0);
   };
