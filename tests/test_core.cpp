@@ -209,7 +209,7 @@ TEST_CASE("ops reject mismatched shapes, naming them", "[core]") {
   CHECK_THROWS_AS(bias_add(a, Tensor::zeros(d, {3}), a), ShapeError);
 }
 
-TEST_CASE("the profile times each launch by name; the flop counter counts GEMM and attention products",
+TEST_CASE("the profile times each launch by name, and the flop counter counts GEMM and attention products",
           "[core]") {
   Device& d = test_device();
   Tensor a = Tensor::zeros(d, {6, 5}), b = Tensor::zeros(d, {5, 7}), c = Tensor::zeros(d, {6, 7});
