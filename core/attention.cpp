@@ -131,10 +131,6 @@ void set_kernel_arg(cl_kernel k, cl_uint& i, const CommonArgs& a) {
   momp::set_kernel_arg(k, i, a.op);
 }
 
-}  // namespace
-
-namespace {
-
 /// The counted products of one attention forward: QK^T and PV over the (query, key) pairs the
 /// mask lets through (causal: query t sees keys up to query_offset + t), 2 flops each per head
 /// dimension.

@@ -131,43 +131,6 @@ TEST_CASE("momp bench decode times the cached and full-prefix step models of a c
   fs::remove_all(dir, ec);
 }
 
-TEST_CASE("momp bench train times a stage cycle: model FLOPs, MFU, device memory, --profile",
-          "[train][cli]") {
-  namespace fs = std::filesystem;
-  using momp::test::quoted;
-  using momp::test::run_command;
-  const fs::path dir = fs::temp_directory_path() / ("momp_bench_train_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  const std::string config = (dir / "tiny_momp.yaml").string(), json = (dir / "bench.json").string();
-  std::ofstream(config) << tiny_momp_yaml("blend")
-                        << "training:\n  stage: {type: bcd}\n  max_steps: 100\n  model_dir: unused\n";
-  const momp::test::RunResult r =
-      run_command(quoted(MOMP_BINARY) + " bench train --config " + quoted(config) +
-                  " --batch 2 --frames 9 --src-tokens 4 --gloss-tokens 3 --src-vocab 11 --gloss-vocab 7 "
-                  "--quick --profile --json " +
-                  quoted(json) + " 2>&1");
-  INFO(r.output);
-  REQUIRE(r.status == 0);
-  CHECK(r.output.find("bcd") != std::string::npos);
-  CHECK(r.output.find("3 x the forward's GEMM + attention products") != std::string::npos);
-  CHECK(r.output.find("profile per step (one stage cycle): device busy") != std::string::npos);
-  std::ifstream in(json);
-  std::string line;
-  REQUIRE(std::getline(in, line));
-  const nlohmann::json j = nlohmann::json::parse(line);
-  // A bcd cycle freezes the gating network in F steps and the rest in G steps, so a step runs
-  // fewer products than 3x its forward; it runs more than the forward alone.
-  const double model_gflop = j["model_gflop_per_step"].get<double>(),
-               executed = j["executed_gflop_per_step"].get<double>();
-  CHECK(model_gflop > 0.0);
-  CHECK(executed > model_gflop / 3.0);
-  CHECK(executed <= model_gflop * 1.0001);
-  CHECK(j["mfu"].get<double>() > 0.0);
-  CHECK(j["device_memory_peak_bytes"].get<uint64_t>() > 0);
-  std::error_code ec;
-  fs::remove_all(dir, ec);
-}
-
 TEST_CASE("momp bench decode --torch-python prints the PyTorch peer after each row", "[decode][cli]") {
   namespace fs = std::filesystem;
   using momp::test::quoted;
@@ -229,7 +192,10 @@ TEST_CASE("momp bench decode --torch-python prints the PyTorch peer after each r
   fs::remove_all(dir, ec);
 }
 
-TEST_CASE("momp bench train times whole bcd cycles of a config's training step", "[train][cli]") {
+TEST_CASE(
+    "momp bench train times whole bcd cycles of a config's training step: model FLOPs, MFU, memory, "
+    "--profile",
+    "[train][cli]") {
   namespace fs = std::filesystem;
   using momp::test::quoted;
   using momp::test::run_command;
@@ -238,12 +204,16 @@ TEST_CASE("momp bench train times whole bcd cycles of a config's training step",
   const std::string config = (dir / "tiny_momp.yaml").string(), json = (dir / "bench.json").string();
   std::ofstream(config) << tiny_momp_yaml("blend")
                         << "training: {stage: {type: bcd, f_per_g: 3}, max_steps: 8, model_dir: unused}\n";
-  const momp::test::RunResult r = run_command(
-      quoted(MOMP_BINARY) + " bench train --config " + quoted(config) +
-      " --batch 2 --frames 7 --src-tokens 4 --gloss-tokens 2 --src-vocab 11 --gloss-vocab 7 --quick --json " +
-      quoted(json) + " 2>&1");
+  const momp::test::RunResult r =
+      run_command(quoted(MOMP_BINARY) + " bench train --config " + quoted(config) +
+                  " --batch 2 --frames 7 --src-tokens 4 --gloss-tokens 2 --src-vocab 11 --gloss-vocab 7 "
+                  "--quick --profile "
+                  "--json " +
+                  quoted(json) + " 2>&1");
   INFO(r.output);
   REQUIRE(r.status == 0);
+  CHECK(r.output.find("3 x the forward's GEMM + attention products") != std::string::npos);
+  CHECK(r.output.find("profile per step (one stage cycle): device busy") != std::string::npos);
   std::ifstream in(json);
   std::string line;
   REQUIRE(std::getline(in, line));
@@ -254,6 +224,15 @@ TEST_CASE("momp bench train times whole bcd cycles of a config's training step",
   CHECK(j["ms_per_phase"].contains("G"));
   CHECK(j["host_syncs_per_step"] == 0.0);  // a step reads nothing back
   CHECK(j["launches_per_step"].get<double>() > 0.0);
+  // A bcd cycle freezes the gating network in F steps and the rest in G steps, so a step runs
+  // fewer products than 3x its forward; it runs more than the forward alone.
+  const double model_gflop = j["model_gflop_per_step"].get<double>(),
+               executed = j["executed_gflop_per_step"].get<double>();
+  CHECK(model_gflop > 0.0);
+  CHECK(executed > model_gflop / 3.0);
+  CHECK(executed <= model_gflop * 1.0001);
+  CHECK(j["mfu"].get<double>() > 0.0);
+  CHECK(j["device_memory_peak_bytes"].get<uint64_t>() > 0);
   // CTC needs frames >= 2 glosses + 1: refused with a message, not a NaN.
   CHECK(run_command(quoted(MOMP_BINARY) + " bench train --config " + quoted(config) +
                     " --frames 4 --gloss-tokens 2 2>&1")

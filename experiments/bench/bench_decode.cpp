@@ -141,8 +141,7 @@ int run_decode_bench(const DecodeBenchOptions& o, const DeviceOpener& open_devic
       const double roofline_ms = weight_mb * 1e6 / (peaks.read_gbs * 1e9) * 1e3;
       std::printf(
           "%-28s %-6s roofline: the step's GEMMs read %.1f MB of weights, %.3f ms at %.1f GB/s (read peak); "
-          "the "
-          "step takes %.1fx that\n",
+          "the step takes %.1fx that\n",
           "", "", weight_mb, roofline_ms, peaks.read_gbs, per_step / roofline_ms);
       std::fflush(stdout);
       if (o.profile) {

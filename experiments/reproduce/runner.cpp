@@ -20,31 +20,6 @@
 
 namespace momp::reproduce {
 
-namespace {
-
-void divide_widths(ConfigNode& root, const ConfigNode& node, const std::string& where, size_t divisor) {
-  for (const std::string& key : node.keys()) {
-    const ConfigNode child = node.child(key);
-    const std::string path = where + "." + key;
-    if (child.is_map()) {
-      divide_widths(root, child, path, divisor);
-    } else if (key == "hidden_size" || key == "ff_size" || key == "embedding_dim") {
-      const size_t width = node.require_size(key);
-      if (width % divisor != 0)
-        node.fail(key, "the scale divides every width by " + std::to_string(divisor) +
-                           ", which does not divide " + std::to_string(width));
-      root.apply_override(path + "=" + std::to_string(width / divisor));
-    }
-  }
-}
-
-}  // namespace
-
-void divide_model_widths(ConfigNode& root, size_t divisor) {
-  MOMP_CHECK(divisor >= 1, "divide_model_widths: divisor 0");
-  if (divisor > 1) divide_widths(root, root.section("model"), "model", divisor);
-}
-
 namespace fs = std::filesystem;
 using nlohmann::json;
 
@@ -79,6 +54,22 @@ void train(Device& device, const ConfigNode& root, const std::string& run_dir, s
     throw TrainingInterrupted(run_dir + ": training stopped by " + r.stop_reason +
                                   " (its checkpoint is kept; run momp reproduce again to continue)",
                               r.exit_code());
+}
+
+void divide_widths(ConfigNode& root, const ConfigNode& node, const std::string& where, size_t divisor) {
+  for (const std::string& key : node.keys()) {
+    const ConfigNode child = node.child(key);
+    const std::string path = where + "." + key;
+    if (child.is_map()) {
+      divide_widths(root, child, path, divisor);
+    } else if (key == "hidden_size" || key == "ff_size" || key == "embedding_dim") {
+      const size_t width = node.require_size(key);
+      if (width % divisor != 0)
+        node.fail(key, "the scale divides every width by " + std::to_string(divisor) +
+                           ", which does not divide " + std::to_string(width));
+      root.apply_override(path + "=" + std::to_string(width / divisor));
+    }
+  }
 }
 
 /// The row or evaluator config `stem` with the scale's recipe applied: the corpus, the
@@ -117,6 +108,11 @@ void export_evaluator(const std::string& run_dir, const std::string& package) {
 }
 
 }  // namespace
+
+void divide_model_widths(ConfigNode& root, size_t divisor) {
+  MOMP_CHECK(divisor >= 1, "divide_model_widths: divisor 0");
+  if (divisor > 1) divide_widths(root, root.section("model"), "model", divisor);
+}
 
 std::string file_hash(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

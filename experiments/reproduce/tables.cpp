@@ -122,8 +122,7 @@ std::vector<ScaleRecipe> make_recipes() {
   r[1].bleu4_floor = 10;
   r[1].summary =
       "all 7096 training sentences, the first 200 of dev and of test, skip_frames 2, every model width "
-      "halved, "
-      "3000 steps at batch 32, one seed, an evaluator of 4000 steps";
+      "halved, 3000 steps at batch 32, one seed, an evaluator of 4000 steps";
 
   r[2].name = "full";
   r[2].version = 1;

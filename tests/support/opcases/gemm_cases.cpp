@@ -366,7 +366,7 @@ class ColumnSumCase : public OpCase {
     x_ = with_x_ ? rng.uniform_vector(rows_ * cols_) : std::vector<float>(rows_ * cols_, 1.0f);
     db0_ = rng.uniform_vector(cols_);
     dy_t_ = Tensor::from_host(d, {rows_, cols_}, dy_);
-    x_t_ = Tensor::from_host(d, {rows_, cols_}, x_);
+    if (with_x_) x_t_ = Tensor::from_host(d, {rows_, cols_}, x_);
     db_ = GuardedTensor(d, {cols_});
     db_.tensor().copy_from_host(db0_);
   }
