@@ -85,6 +85,7 @@ struct ProfileEntry {
 DeviceCounters counters_since(const DeviceCounters& now, const DeviceCounters& before);
 
 class Device;
+class FrozenWeights;
 
 /// Device memory owned by a shared_ptr; returns itself to the device's pool when released.
 /// Reuse while queued kernels still use it is safe because the queue is in-order.
@@ -215,7 +216,11 @@ class Device : public std::enable_shared_from_this<Device> {
   /// forgets them.
   std::vector<ProfileEntry> take_profile();
 
+  /// The decode's frozen weights (core/gemm.hpp), or nullptr outside a decode.
+  FrozenWeights* frozen_weights() const { return frozen_weights_; }
+
  private:
+  friend class FrozenWeights;
   friend class Storage;
   friend class Kernel;
   void release(cl_mem mem, size_t bytes);
@@ -238,6 +243,7 @@ class Device : public std::enable_shared_from_this<Device> {
   bool profiling_ = false;
   std::string next_label_;
   std::vector<std::pair<std::string, cl_event>> profile_events_;
+  FrozenWeights* frozen_weights_ = nullptr;
 };
 
 /// MOMP_DEBUG as an integer (0 when unset).

@@ -165,23 +165,33 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
 
   // op(B) = B^T: transpose into scratch [distinct outer, distinct inner, K, N] first, so the
   // main kernel always reads B rows as vectors. The scratch returns to the pool when this
-  // function returns; the in-order queue runs the GEMM before any later user of the buffer.
+  // function returns (the in-order queue runs the GEMM before any later user of the buffer),
+  // unless B is a decode's frozen weight (FrozenWeights): that copy is kept for the decode.
   Tensor b_used = b;
   GemmOperand b_op = s.b;
-  Tensor scratch;
   if (s.trans_b && s.k > 0) {
     const size_t d_outer = s.b.stride_outer ? outer : 1, d_inner = s.b.stride_inner ? inner : 1;
-    // Rows padded to 16 floats: every float16 load of B is then cache-line aligned.
-    const size_t ld = round_up(s.n, 16), mat = s.k * ld;
-    scratch = Tensor::empty(dev, {d_outer * d_inner * mat});
-    b_op = GemmOperand{ld, s.b.stride_outer ? d_inner * mat : 0, s.b.stride_inner ? mat : 0};
-    Kernel t = dev.kernel("gemm", "transpose");
-    label("transpose for gemm");
-    t.launch(Range((s.k + 15) / 16, (s.n + 15) / 16, d_outer * d_inner), Range(4, 4, 1), (unsigned)s.n,
-             (unsigned)s.k, (unsigned)d_inner, b, (uint64_t)s.b.ld, (uint64_t)s.b.stride_outer,
-             (uint64_t)s.b.stride_inner, scratch, (uint64_t)ld, (uint64_t)b_op.stride_outer,
-             (uint64_t)b_op.stride_inner);
-    b_used = scratch;
+    FrozenWeights* frozen = dev.frozen_weights();
+    if (frozen && !frozen->holds(*b.storage())) frozen = nullptr;
+    const FrozenWeights::Key key{b.storage().get(), b.offset(),       s.n,     s.k,    s.b.ld,
+                                 s.b.stride_outer,  s.b.stride_inner, d_outer, d_inner};
+    const FrozenWeights::Transposed* kept = frozen ? frozen->find(key) : nullptr;
+    if (kept) {
+      b_used = kept->t;
+      b_op = kept->op;
+    } else {
+      // Rows padded to 16 floats: every float16 load of B is then cache-line aligned.
+      const size_t ld = round_up(s.n, 16), mat = s.k * ld;
+      b_used = Tensor::empty(dev, {d_outer * d_inner * mat});
+      b_op = GemmOperand{ld, s.b.stride_outer ? d_inner * mat : 0, s.b.stride_inner ? mat : 0};
+      Kernel t = dev.kernel("gemm", "transpose");
+      label("transpose for gemm");
+      t.launch(Range((s.k + 15) / 16, (s.n + 15) / 16, d_outer * d_inner), Range(4, 4, 1), (unsigned)s.n,
+               (unsigned)s.k, (unsigned)d_inner, b, (uint64_t)s.b.ld, (uint64_t)s.b.stride_outer,
+               (uint64_t)s.b.stride_inner, b_used, (uint64_t)ld, (uint64_t)b_op.stride_outer,
+               (uint64_t)b_op.stride_inner);
+      if (frozen) frozen->keep(key, {b_used, b_op});
+    }
   }
 
   const GemmTuning& tuning = dev.info().tuning.gemm;
@@ -208,6 +218,32 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
            (uint64_t)s.c.stride_outer, (uint64_t)s.c.stride_inner, (unsigned)(bias.defined() ? 1 : 0), bias_t,
            (uint64_t)s.bias.stride_outer, (uint64_t)s.bias.stride_inner, r_t, (uint64_t)r_op.ld,
            (uint64_t)r_op.stride_outer, (uint64_t)r_op.stride_inner, (unsigned)s.relu);
+}
+
+FrozenWeights::FrozenWeights(Device& device, std::vector<std::shared_ptr<Storage>> storages)
+    : device_(device), storages_(std::move(storages)) {
+  MOMP_REQUIRE(device_.frozen_weights_ == nullptr, Error,
+               "FrozenWeights: the device already has frozen weights (one decode at a time)");
+  device_.frozen_weights_ = this;
+}
+
+FrozenWeights::~FrozenWeights() { device_.frozen_weights_ = nullptr; }
+
+bool FrozenWeights::holds(const Storage& storage) const {
+  for (const auto& s : storages_)
+    if (s.get() == &storage) return true;
+  return false;
+}
+
+const FrozenWeights::Transposed* FrozenWeights::find(const Key& key) const {
+  auto it = copies_.find(key);
+  return it == copies_.end() ? nullptr : &it->second;
+}
+
+size_t FrozenWeights::bytes() const {
+  size_t total = 0;
+  for (const auto& kv : copies_) total += kv.second.t.numel() * 4;
+  return total;
 }
 
 namespace {

@@ -12,6 +12,10 @@
 // trans_b costs a transpose of B into scratch (B is the small weight here); see kernels/gemm.cl.
 #pragma once
 #include <cstddef>
+#include <map>
+#include <memory>
+#include <tuple>
+#include <vector>
 
 #include "core/tensor.hpp"
 
@@ -61,6 +65,38 @@ void gemm_batched(const Tensor& a, const Tensor& b, const Tensor& c, bool trans_
 /// inside its tensor.
 void gemm_strided(const GemmSpec& spec, const Tensor& a, const Tensor& b, const Tensor& c,
                   const Tensor& bias = Tensor(), const Tensor& residual = Tensor());
+
+/// A decode's weights held fixed: while one is alive on a device, a GEMM whose op(B) = B^T lies
+/// in one of `storages` (a model's parameter buffers) transposes that B once and reuses the copy
+/// (kernels/gemm.cl reads B rows as vectors, so a GEMM on more than gemm_nt_rows's 16 rows
+/// transposes its B first). Without it a decoding step at batch 32 transposes every weight it
+/// uses, each step. The scope's owner promises the buffers do not change while it lives (a
+/// decode: the step model's begin() to end()); one scope per device at a time.
+class FrozenWeights {
+ public:
+  FrozenWeights(Device& device, std::vector<std::shared_ptr<Storage>> storages);
+  ~FrozenWeights();
+  FrozenWeights(const FrozenWeights&) = delete;
+  FrozenWeights& operator=(const FrozenWeights&) = delete;
+
+  bool holds(const Storage& storage) const;
+  /// The transposed copy of a frozen operand, made on first use: its tensor and layout.
+  struct Transposed {
+    Tensor t;
+    GemmOperand op;
+  };
+  /// An operand: its storage and offset, N, K, its layout and how many matrices it has.
+  using Key = std::tuple<const Storage*, size_t, size_t, size_t, size_t, size_t, size_t, size_t, size_t>;
+  /// The copy an earlier GEMM of this scope made of `key`, or nullptr.
+  const Transposed* find(const Key& key) const;
+  void keep(const Key& key, Transposed copy) { copies_.emplace(key, std::move(copy)); }
+  size_t bytes() const;  ///< device memory the copies hold
+
+ private:
+  Device& device_;
+  std::vector<std::shared_ptr<Storage>> storages_;
+  std::map<Key, Transposed> copies_;
+};
 
 /// db[N] = beta * db + sum over all rows of dy (dy is [..., N], flattened to rows x N).
 /// Deterministic: fixed row chunks summed in order, then the chunks in order (no atomics); the

@@ -1,5 +1,6 @@
 #include "core/layer.hpp"
 
+#include <algorithm>
 #include <cstdio>
 #include <sstream>
 
@@ -15,6 +16,17 @@ size_t Layer::param_count() const {
 void Layer::visit(const std::function<void(const Layer&, int)>& fn, int depth) const {
   fn(*this, depth);
   for (const Layer* c : child_ptrs_) c->visit(fn, depth + 1);
+}
+
+std::vector<std::shared_ptr<Storage>> parameter_storages(const Layer& root) {
+  std::vector<std::shared_ptr<Storage>> out;
+  root.visit([&](const Layer& layer, int) {
+    for (const Param* p : layer.own_params()) {
+      const std::shared_ptr<Storage>& s = p->var.value().storage();
+      if (s && std::find(out.begin(), out.end(), s) == out.end()) out.push_back(s);
+    }
+  });
+  return out;
 }
 
 double Layer::activation_floats(double batch, double length) const {

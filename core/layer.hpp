@@ -138,6 +138,10 @@ MemoryEstimate estimate_memory(const Layer& root, const ParamGroups& groups, siz
 /// "1.5 GiB", "12.0 MiB", "512 B".
 std::string format_bytes(double bytes);
 
+/// The distinct device buffers holding the parameters of the tree at `root` (after the groups
+/// are finalized): what a decode freezes (core/gemm.hpp, FrozenWeights).
+std::vector<std::shared_ptr<Storage>> parameter_storages(const Layer& root);
+
 /// The module tree with parameter counts per module and the total.
 std::string describe_tree(const Layer& root);
 

@@ -1,5 +1,7 @@
 #include "layers/pose_model.hpp"
 
+#include "core/gemm.hpp"
+
 namespace momp {
 
 namespace {
@@ -11,6 +13,9 @@ class CachedStepModel : public StepModel {
   CachedStepModel(PoseModel& model, MixtureRun run) : model_(model), run_(std::move(run)) {}
   size_t frame_size() const override { return model_.frame_size(); }
   void begin(Tape& tape, const ModelBatch& batch, size_t max_steps) override {
+    // The weights stay fixed until end(): each GEMM transposes its weight once per decode.
+    frozen_.reset();
+    frozen_ = std::make_unique<FrozenWeights>(tape.device(), parameter_storages(model_));
     decoder_ = model_.translation().start_decoding(tape, batch, max_steps);
     head_ = model_.pose_head().start(tape.device(), batch.src.dim(0), max_steps);
   }
@@ -24,11 +29,13 @@ class CachedStepModel : public StepModel {
   void end() override {
     decoder_.reset();
     head_.reset();
+    frozen_.reset();
   }
 
  private:
   PoseModel& model_;
   MixtureRun run_;
+  std::unique_ptr<FrozenWeights> frozen_;
   std::unique_ptr<StepState> decoder_, head_;
   Outputs last_;
 };

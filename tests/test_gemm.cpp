@@ -134,3 +134,55 @@ TEST_CASE("Linear backward through gemm and bias_grad matches finite differences
   CHECK(rw.ok);
   CHECK(rb.ok);
 }
+
+// A decode's frozen weights: the first GEMM on more than 16 rows transposes a held weight, the
+// later ones reuse the copy (one launch, the same bits); an operand it does not hold is
+// transposed every time, and a weight changed after the scope ends is read afresh.
+TEST_CASE("FrozenWeights transposes a held weight once per scope", "[gemm]") {
+  Device& d = test::test_device();
+  const size_t M = 40, K = 64, N = 48;
+  Tensor a = filled(d, {M, K}, 21), w = filled(d, {N, K}, 22), other = filled(d, {N, K}, 23);
+  auto host_nt = [&](const Tensor& x, const Tensor& b) {  // x b^T in double
+    std::vector<float> xh = x.to_host(), bh = b.to_host(), c(M * N);
+    for (size_t i = 0; i < M; ++i)
+      for (size_t j = 0; j < N; ++j) {
+        double s = 0;
+        for (size_t k = 0; k < K; ++k) s += (double)xh[i * K + k] * bh[j * K + k];
+        c[i * N + j] = (float)s;
+      }
+    return c;
+  };
+  auto launches_of = [&](const Tensor& b, const Tensor& c) {
+    const uint64_t before = d.counters().launches;
+    gemm(a, b, c, false, true);
+    return d.counters().launches - before;
+  };
+  auto require_near = [&](const std::vector<float>& got, const std::vector<float>& want) {
+    REQUIRE(got.size() == want.size());
+    for (size_t i = 0; i < got.size(); ++i) REQUIRE(std::fabs(got[i] - want[i]) <= 1e-4f * (1 + std::fabs(want[i])));
+  };
+
+  Tensor plain = Tensor::empty(d, {M, N}), c1 = Tensor::empty(d, {M, N}), c2 = Tensor::empty(d, {M, N});
+  CHECK(launches_of(w, plain) == 2);  // transpose + gemm
+  {
+    FrozenWeights frozen(d, {w.storage()});
+    CHECK(d.frozen_weights() == &frozen);
+    CHECK_THROWS_WITH(FrozenWeights(d, {w.storage()}), Catch::Contains("one decode at a time"));
+    CHECK(launches_of(w, c1) == 2);
+    CHECK(launches_of(w, c2) == 1);  // the kept copy
+    CHECK(frozen.bytes() == K * N * 4);
+    CHECK(launches_of(other, Tensor::empty(d, {M, N})) == 2);
+    CHECK(launches_of(other, Tensor::empty(d, {M, N})) == 2);
+  }
+  CHECK(d.frozen_weights() == nullptr);
+  const std::vector<float> p = plain.to_host(), x1 = c1.to_host(), x2 = c2.to_host();
+  CHECK(std::memcmp(p.data(), x1.data(), p.size() * 4) == 0);
+  CHECK(std::memcmp(p.data(), x2.data(), p.size() * 4) == 0);
+  require_near(p, host_nt(a, w));
+
+  // After the scope the weight may change: the next GEMM reads the new values.
+  w.copy_from_host(other.to_host());
+  Tensor after = Tensor::empty(d, {M, N});
+  gemm(a, w, after, false, true);
+  require_near(after.to_host(), host_nt(a, other));
+}

@@ -82,6 +82,46 @@ TEST_CASE("cached decoding equals full-prefix recomputation for every pose head"
   }
 }
 
+// Above 16 rows a step's Linears run the tiled GEMM on transposed weights; the decode's frozen
+// weights (core/gemm.hpp) transpose each weight once, so every step after the first launches as
+// many kernels as a step at 2 rows, and the frames still equal the full-prefix recomputation's.
+TEST_CASE("cached decoding at 20 sentences transposes each weight once per decode", "[decode][moe]") {
+  Device& d = test_device();
+  auto root = ConfigNode::load_string(tiny_momp_yaml("blend"), "tiny.yaml");
+  BuiltModel built = build_model(root.section("model"), {11, 7, 151}, &d, 9);
+  Model& model = *built.model;
+  const MixtureRun run = model.default_run();
+  auto batch_of = [&](size_t B, size_t T) {
+    ModelBatch batch;
+    std::vector<int32_t> src(B * 4), src_len(B, 4), trg_len(B, (int32_t)T);
+    for (size_t i = 0; i < src.size(); ++i) src[i] = 3 + (int32_t)(i % 8);
+    batch.src = Tensor::from_host_i32(d, {B, 4}, src);
+    batch.src_lengths = Tensor::from_host_i32(d, {B}, src_len);
+    HostRng rng(41);
+    std::vector<float> trg = rng.uniform_vector(B * T * 151, -0.5, 0.5);
+    batch.trg_input = Tensor::from_host(d, {B, T, 151}, trg);
+    batch.trg_lengths = Tensor::from_host_i32(d, {B}, trg_len);
+    return batch;
+  };
+  auto loop_launches = [&](size_t B, size_t T) {
+    std::unique_ptr<StepModel> cached = model.step_model(run);
+    return greedy_decode(*cached, batch_of(B, T), GreedyOptions{}).loop.launches;
+  };
+  const uint64_t per_step_2 = loop_launches(2, 6) / 6;
+  CHECK(loop_launches(2, 6) == 6 * per_step_2);
+  CHECK(loop_launches(20, 6) - loop_launches(20, 3) == 3 * per_step_2);
+
+  const ModelBatch batch = batch_of(20, 5);
+  std::unique_ptr<StepModel> cached = model.step_model(run);
+  PrefixStepModel prefix(model, run);
+  GreedyResult a = greedy_decode(*cached, batch, GreedyOptions{});
+  GreedyResult b = greedy_decode(prefix, batch, GreedyOptions{});
+  CloseReport r = require_close(a.frames.to_host(), b.frames.to_host(), 1e-5, 1e-5, "frames");
+  INFO(r.message);
+  CHECK(r.ok);
+  CHECK(d.frozen_weights() == nullptr);  // end() let the weights go
+}
+
 TEST_CASE("momp bench decode times the cached and full-prefix step models of a config", "[decode][cli]") {
   namespace fs = std::filesystem;
   using momp::test::quoted;

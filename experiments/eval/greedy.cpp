@@ -87,24 +87,30 @@ GreedyResult greedy_decode(StepModel& model, const ModelBatch& batch, const Gree
   const DeviceCounters before = dev.counters();
   Kernel gt_step = gt ? dev.kernel("decode", "decode_gt_step") : Kernel();
   Kernel free_step = gt ? Kernel() : dev.kernel("decode", "decode_free_step");
-  for (size_t i = 0; i < max_steps; ++i) {
-    Var pred = model.step(tape, Var::constant(in), i);
-    check_shape("greedy_decode", "the model's step output", pred.value(), {B, 1, F});
-    if (gt) {
-      gt_step.launch(Range(F, B), Range(kLocal, 1), (unsigned)B, (unsigned)F, (unsigned)i, pred.value(),
-                     batch.trg_input, (unsigned)T, in, out, (unsigned)R);
-    } else {
-      free_step.launch(Range(B), Range(kLocal), (unsigned)B, (unsigned)F, (unsigned)i, o.stop_threshold,
-                       pred.value(), in, out, (unsigned)R, alive, lengths);
+  // end() on every way out: a decode's state (its caches, its frozen weights) never outlives it.
+  try {
+    for (size_t i = 0; i < max_steps; ++i) {
+      Var pred = model.step(tape, Var::constant(in), i);
+      check_shape("greedy_decode", "the model's step output", pred.value(), {B, 1, F});
+      if (gt) {
+        gt_step.launch(Range(F, B), Range(kLocal, 1), (unsigned)B, (unsigned)F, (unsigned)i, pred.value(),
+                       batch.trg_input, (unsigned)T, in, out, (unsigned)R);
+      } else {
+        free_step.launch(Range(B), Range(kLocal), (unsigned)B, (unsigned)F, (unsigned)i, o.stop_threshold,
+                         pred.value(), in, out, (unsigned)R, alive, lengths);
+      }
+      r.steps = i + 1;
+      // Free timing: the only read inside the loop, B int32 flags every sync_every steps.
+      // Finished sentences are masked on the device, so a late read changes no output.
+      if (!gt && r.steps % o.sync_every == 0 && r.steps < max_steps) {
+        std::vector<int32_t> flags = alive.to_host_i32();
+        ++r.host_reads;
+        if (std::none_of(flags.begin(), flags.end(), [](int32_t a) { return a != 0; })) break;
+      }
     }
-    r.steps = i + 1;
-    // Free timing: the only read inside the loop, B int32 flags every sync_every steps.
-    // Finished sentences are masked on the device, so a late read changes no output.
-    if (!gt && r.steps % o.sync_every == 0 && r.steps < max_steps) {
-      std::vector<int32_t> flags = alive.to_host_i32();
-      ++r.host_reads;
-      if (std::none_of(flags.begin(), flags.end(), [](int32_t a) { return a != 0; })) break;
-    }
+  } catch (...) {
+    model.end();
+    throw;
   }
   r.loop = counters_since(dev.counters(), before);
   model.end();
