@@ -89,7 +89,7 @@ std::function<int()> setup_bench(CLI::App& sub) {
     for (const CLI::Option* opt : train_only)
       if (o->mode != "train" && opt->count()) return misuse(opt);
     if (o->mode == "kernels")
-      return run_kernel_bench(KernelBenchOptions{o->filters, o->run, o->json_path}, cli_device);
+      return run_kernel_bench(KernelBenchOptions{o->filters, o->run, o->json_path}, cli_device_unannounced);
     // The shared shape options (both option structs name them alike): given ones override each
     // mode's own defaults.
     auto given = [&](size_t i) { return model_options[i]->count() > 0; };
@@ -108,10 +108,10 @@ std::function<int()> setup_bench(CLI::App& sub) {
     };
     if (o->mode == "decode") {
       fill(*dec);
-      return run_decode_bench(*dec, cli_device);
+      return run_decode_bench(*dec, cli_device_unannounced);
     }
     fill(*tr);
-    return run_train_bench(*tr, cli_device);
+    return run_train_bench(*tr, cli_device_unannounced);
   };
 }
 

@@ -38,7 +38,7 @@ int run_reproduce(const ReproduceArgs& a) {
     if (a.table != "deactivation") reproduce::table(a.table);  // an unknown id fails here
     ids.push_back(a.table);
   }
-  Device& device = *cli_device();
+  Device& device = *cli_device(false);
   reproduce::Reproducer rep(device, a.options);
   if (!a.tables_only) {
     const std::vector<reproduce::RunSpec> runs = rep.plan_runs(ids);

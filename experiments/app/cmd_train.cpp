@@ -34,7 +34,7 @@ std::function<int()> setup_train(CLI::App& sub) {
     options.resume = a->resume;
     options.overwrite = a->overwrite;
     options.stop_at = (uint64_t)a->stop_at;
-    Trainer trainer(*cli_device(), root, options);
+    Trainer trainer(*cli_device(false), root, options);
     return trainer.run().exit_code();
   };
 }

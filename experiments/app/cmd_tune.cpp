@@ -18,7 +18,7 @@ std::function<int()> setup_tune(CLI::App& sub) {
   sub.add_option("--seconds", o->seconds,
                  "timed seconds per candidate over its shapes (default 2; --quick 0)")
       ->check(CLI::Range(0.0, 3600.0));
-  return [o] { return run_gemm_tune(*o, cli_device); };
+  return [o] { return run_gemm_tune(*o, cli_device_unannounced); };
 }
 
 MOMP_REGISTER(Command, "tune",

@@ -19,14 +19,16 @@ std::shared_ptr<Device>& cli_device_slot() {
 }
 }  // namespace
 
-std::shared_ptr<Device> cli_device() {
+std::shared_ptr<Device> cli_device(bool announce) {
   std::shared_ptr<Device>& device = cli_device_slot();
   if (!device) {
     device = Device::open(global_options().device);
-    std::fprintf(stderr, "device: %s\n", device->info().summary().c_str());
+    if (announce) std::fprintf(stderr, "device: %s\n", device->info().summary().c_str());
   }
   return device;
 }
+
+std::shared_ptr<Device> cli_device_unannounced() { return cli_device(false); }
 
 void release_cli_device() { cli_device_slot().reset(); }
 

@@ -27,8 +27,12 @@ struct GlobalOptions {
 };
 GlobalOptions& global_options();
 
-/// Opens the device chosen by --device / MOMP_DEVICE once per process, printing its report line.
-std::shared_ptr<Device> cli_device();
+/// Opens the device chosen by --device / MOMP_DEVICE once per process. `announce` prints its
+/// report line to stderr; the commands whose own output records the device (bench, tune,
+/// train, reproduce) pass false, so a `2>&1` log has the line once.
+std::shared_ptr<Device> cli_device(bool announce = true);
+/// cli_device(false), as a DeviceOpener for the benchmarks.
+std::shared_ptr<Device> cli_device_unannounced();
 
 /// Releases the CLI device; main() calls it before returning, because OpenCL objects released
 /// from static destructors may outlive the ICD loader's PoCL and crash at exit.
