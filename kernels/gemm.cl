@@ -229,8 +229,9 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
 // Few rows with op(B) = B^T (a decoding step's Linear: x [M, K] times W [N, K]^T with M the
 // batch): dot products of A's and B's rows, both read along k, so B needs no transpose (which
 // for such an M costs more than the product, and a launch). Work-item (n, row block, z):
-// C[m, n] for the SR rows of its block; each dot product is float8 partial sums over k, summed
-// in a fixed tree, then the scalar tail: the same order on every run. The epilogue is gemm's.
+// C[m, n] for the SR rows of its block; each dot product is two float16 partial sums over k,
+// summed in a fixed tree, then the scalar tail: the same order on every run. The epilogue is
+// gemm's.
 #define SR 8
 __kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float alpha, const float beta,
                            const uint inner_count,
@@ -248,24 +249,31 @@ __kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float
   __global const float* A = AT(a) + zo * a_so + zi * a_si + (ulong)m0 * lda;
   __global const float* Bn = AT(b) + zo * b_so + zi * b_si + (ulong)n * ldb;
   const uint rows = min((uint)SR, M - m0);
-  float8 acc[SR];
+  // Two independent float16 partial sums per row: one accumulator alone waits on the latency of
+  // its previous add every step.
+  float16 acc0[SR], acc1[SR];
 #pragma unroll
-  for (int r = 0; r < SR; ++r) acc[r] = (float8)(0.0f);
-  const uint k8 = K / 8 * 8;
-  for (uint k = 0; k < k8; k += 8) {
-    const float8 bv = vload8(0, Bn + k);
+  for (int r = 0; r < SR; ++r) acc0[r] = acc1[r] = (float16)(0.0f);
+  const uint k32 = K / 32 * 32;
+  for (uint k = 0; k < k32; k += 32) {
+    const float16 b0 = vload16(0, Bn + k), b1 = vload16(0, Bn + k + 16);
 #pragma unroll
     for (int r = 0; r < SR; ++r)
-      if ((uint)r < rows) acc[r] += vload8(0, A + (ulong)r * lda + k) * bv;
+      if ((uint)r < rows) {
+        acc0[r] += vload16(0, A + (ulong)r * lda + k) * b0;
+        acc1[r] += vload16(0, A + (ulong)r * lda + k + 16) * b1;
+      }
   }
   __global float* C = AT(c) + zo * c_so + zi * c_si;
   __global const float* R = AT(r) + zo * r_so + zi * r_si;
   __global const float* bias = AT(bias) + zo * bias_so + zi * bias_si;
   for (uint r = 0; r < rows; ++r) {
-    const float4 h4 = acc[r].lo + acc[r].hi;
+    const float16 h16 = acc0[r] + acc1[r];
+    const float8 h8 = h16.lo + h16.hi;
+    const float4 h4 = h8.lo + h8.hi;
     const float2 h2 = h4.lo + h4.hi;
     float sum = h2.x + h2.y;
-    for (uint k = k8; k < K; ++k) sum += A[(ulong)r * lda + k] * Bn[k];
+    for (uint k = k32; k < K; ++k) sum += A[(ulong)r * lda + k] * Bn[k];
     float y = alpha * sum;
     if (beta != 0.0f) y += beta * R[(ulong)(m0 + r) * ldr + n];  // beta == 0 never reads R
     if (has_bias) y += bias[n];

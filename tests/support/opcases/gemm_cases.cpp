@@ -169,8 +169,8 @@ const std::vector<Mnk> kTestShapes = {
     // long reductions: the k-blocked variant for trans_a (K >= 1024), with k-block remainders
     {33, 65, 1100},
     {7, 40, 1031},
-    // op(A) = A, op(B) = B^T up to 16 rows is gemm_nt_rows (8-row blocks, float8 steps of k):
-    // a partial second block, two full blocks with a k tail
+    // op(A) = A, op(B) = B^T up to 16 rows is gemm_nt_rows (8-row blocks, 32-float steps of
+    // k): a partial second block, two full blocks with a k tail
     {9, 20, 17},
     {16, 5, 100}};
 
