@@ -159,7 +159,8 @@ TEST_CASE("FrozenWeights transposes a held weight once per scope", "[gemm]") {
   };
   auto require_near = [&](const std::vector<float>& got, const std::vector<float>& want) {
     REQUIRE(got.size() == want.size());
-    for (size_t i = 0; i < got.size(); ++i) REQUIRE(std::fabs(got[i] - want[i]) <= 1e-4f * (1 + std::fabs(want[i])));
+    for (size_t i = 0; i < got.size(); ++i)
+      REQUIRE(std::fabs(got[i] - want[i]) <= 1e-4f * (1 + std::fabs(want[i])));
   };
 
   Tensor plain = Tensor::empty(d, {M, N}), c1 = Tensor::empty(d, {M, N}), c2 = Tensor::empty(d, {M, N});
