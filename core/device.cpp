@@ -387,12 +387,16 @@ std::shared_ptr<Storage> Device::allocate(size_t bytes) {
   size_t cap = bucket_bytes(std::max<size_t>(bytes, 4));
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    auto it = pool_.find(cap);
-    if (it != pool_.end()) {
+    // The bucket itself, else the smallest pooled buffer up to twice its size: a trainer's
+    // batches vary in length, so without the larger ones the pool would keep a buffer of every
+    // size a run ever needed (the small reproduce runs grew to 6 GB that way).
+    auto it = pool_.lower_bound(cap);
+    if (it != pool_.end() && it->first <= 2 * cap) {
+      const size_t got = it->first;
       cl_mem m = it->second;
       pool_.erase(it);
       ++counters_.pool_reuses;
-      return std::make_shared<Storage>(shared_from_this(), m, cap);
+      return std::make_shared<Storage>(shared_from_this(), m, got);
     }
   }
   cl_int err = CL_SUCCESS;
