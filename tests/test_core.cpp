@@ -293,6 +293,36 @@ TEST_CASE("device memory held: real allocations count until the pool gives them 
   CHECK(d.held_bytes() == before_empty - pooled);
 }
 
+// An empty bucket takes the smallest pooled buffer up to twice its size (a trainer's varying
+// batch lengths), never one more than twice as large, and never the wrong buffer's size.
+TEST_CASE("the device pool serves a request from a pooled buffer up to twice its size", "[core]") {
+  Device& d = test_device();
+  d.empty_pool();
+  const size_t big = 4 << 20;  // bytes: 4 MiB, a bucket of its own
+  { std::shared_ptr<Storage> s = d.allocate(big); }
+  REQUIRE(d.pooled_bytes() == big);
+  const uint64_t allocations = d.counters().buffer_allocations;
+  {
+    // 2.5 MiB: another bucket, at most twice smaller: the 4 MiB buffer serves it, whole.
+    std::shared_ptr<Storage> s = d.allocate(big * 5 / 8);
+    CHECK(d.counters().buffer_allocations == allocations);
+    CHECK(s->bytes() == big);
+    CHECK(d.pooled_bytes() == 0);
+    // 1 MiB while it is in use, and less than half of 4 MiB anyway: a new buffer.
+    std::shared_ptr<Storage> small = d.allocate(big / 4);
+    CHECK(d.counters().buffer_allocations == allocations + 1);
+    CHECK(small->bytes() == big / 4);
+  }
+  // Both pooled again. 1.5 MiB: 1 MiB is too small and 4 MiB more than twice it: a new buffer.
+  REQUIRE(d.pooled_bytes() == big + big / 4);
+  {
+    std::shared_ptr<Storage> s = d.allocate(big * 3 / 8);
+    CHECK(s->bytes() < big);
+  }
+  CHECK(d.counters().buffer_allocations == allocations + 2);
+  d.empty_pool();
+}
+
 TEST_CASE("launch counters count launches", "[core]") {
   Device& d = test_device();
   Tensor a = Tensor::zeros(d, {10});
