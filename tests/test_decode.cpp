@@ -316,3 +316,32 @@ TEST_CASE("free timing: counter threshold, max_output_length, masking, BOS seed"
   CHECK(parse_timing("free") == Timing::free);
   CHECK_THROWS(parse_timing("fast"));
 }
+
+// A step model whose step throws still gets end(): a decode's state (the cached model's frozen
+// weights among it) never outlives the decode, so training after a failed one reads no stale copy.
+TEST_CASE("greedy_decode ends the step model when a step throws", "[decode]") {
+  Device& d = test_device();
+  struct ThrowingStepModel : StepModel {
+    size_t begins = 0, ends = 0;
+    Outputs out;
+    size_t frame_size() const override { return F; }
+    void begin(Tape&, const ModelBatch&, size_t) override { ++begins; }
+    Var step(Tape&, const Var& frame, size_t t) override {
+      if (t == 2) throw Error("step 2 failed");
+      out = Outputs();
+      out.set("frames", frame);
+      return frame;
+    }
+    const Outputs& last() const override { return out; }
+    void end() override { ++ends; }
+  } model;
+  ModelBatch batch;
+  batch.src = Tensor::from_host_i32(d, {1, 2}, {4, 3});
+  batch.src_lengths = Tensor::from_host_i32(d, {1}, {2});
+  GreedyOptions o;
+  o.timing = Timing::free;
+  o.max_output_length = 5;
+  CHECK_THROWS_WITH(greedy_decode(model, batch, o, Tensor::zeros(d, {F})), Catch::Contains("step 2 failed"));
+  CHECK(model.begins == 1);
+  CHECK(model.ends == 1);
+}
