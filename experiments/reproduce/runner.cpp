@@ -350,7 +350,6 @@ std::string Reproducer::ensure_evaluator(const std::string& corpus) {
 
 json Reproducer::ensure(const RunSpec& run) {
   if (auto existing = result(run)) return *existing;
-  const auto t0 = std::chrono::steady_clock::now();
   std::fprintf(options_.log, "reproduce: %s (%s scale)\n", run.name().c_str(), recipe_.name.c_str());
   const std::string path = config_path(run.config);
   const bool synth_data = on_synth_data(ConfigNode::load_file(path));
@@ -365,6 +364,8 @@ json Reproducer::ensure(const RunSpec& run) {
   const ConfigNode root =
       scaled_config(path, recipe_.row_overrides, synth_data ? ensure_corpus(run.corpus) : "", run_dir,
                     run.seed, recipe_.width_divisor);
+  // The row's own time: the corpus and the evaluator it may have built first keep theirs.
+  const auto t0 = std::chrono::steady_clock::now();
   train(device_, root, run_dir, options_.log);
   const double train_seconds = seconds_since(t0);
 
