@@ -13,10 +13,11 @@ class CachedStepModel : public StepModel {
   CachedStepModel(PoseModel& model, MixtureRun run) : model_(model), run_(std::move(run)) {}
   size_t frame_size() const override { return model_.frame_size(); }
   void begin(Tape& tape, const ModelBatch& batch, size_t max_steps) override {
-    // The weights stay fixed until end(): each GEMM transposes its weight once per decode.
     frozen_.reset();
-    frozen_ = std::make_unique<FrozenWeights>(tape.device(), parameter_storages(model_));
     decoder_ = model_.translation().start_decoding(tape, batch, max_steps);
+    // The weights stay fixed until end(): each step GEMM transposes its weight once per decode.
+    // Frozen after the encoder and the cross-attention keys, whose weights are used once here.
+    frozen_ = std::make_unique<FrozenWeights>(tape.device(), parameter_storages(model_));
     head_ = model_.pose_head().start(tape.device(), batch.src.dim(0), max_steps);
   }
   Var step(Tape& tape, const Var& frame, size_t t) override {
