@@ -71,9 +71,10 @@ const std::vector<Shipped>& shipped() {
   // targets have the same register file but are not measured yet.
   const GemmTuning avx512{8, 2, 8, 3, 8, 256, 1024, 8, 8};
   // AVX2 (16 ymm, a float16 is two): 6 x 16 blocks keep 12 accumulator registers, 2 for B and a
-  // broadcast of A. Not measured on an AVX2 CPU yet: measured only with PoCL's AVX2 kernel
-  // library on the AVX-512 machine (POCL_KERNELLIB_NAME=avx2, docs/tuning.md).
-  const GemmTuning avx2{6, 1, 6, 1, 8, 256, 1024, 8, 8};
+  // broadcast of A. `momp tune` on an AMD EPYC Zen 3 (PoCL pthread-haswell, 2 cores) kept that
+  // block and chose KU4 and 4 row blocks a work-group: 1.156x the earlier guess (KU8 WG8x8)
+  // over the model's GEMM mix (docs/tuning.md, The shipped entries).
+  const GemmTuning avx2{6, 1, 6, 1, 4, 256, 1024, 8, 4};
   static const std::vector<Shipped> table = {
       {{"* | * | *HSTR: *-skylake-avx512"}, avx512},
       {{"* | * | *HSTR: *-cascadelake", "* | * | *HSTR: *-cooperlake", "* | * | *HSTR: *-icelake-server",

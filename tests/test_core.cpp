@@ -272,6 +272,31 @@ TEST_CASE("the peak micro-kernels copy and sum what they read", "[core]") {
     }
     CHECK(std::fabs(got[i] - ref) <= 1e-5 * mag);
   }
+  // fma_peak at every width it is built for: each work-item's chains of x = fma(x, a, b),
+  // summed in the kernel's order.
+  CHECK(fma_peak_shape(8).vector_width == 8);
+  CHECK(fma_peak_shape(8).chains == 12);  // 16 ymm registers: 12 chains, a and b
+  CHECK(fma_peak_shape(16).chains == 16);
+  CHECK(fma_peak_shape(1).vector_width == 4);
+  for (const int width : {4, 8, 16}) {
+    const FmaPeakShape shape = fma_peak_shape(width);
+    const size_t items = 3;
+    const unsigned iters = 5;
+    const float a = 0.9f, b = 0.25f;
+    Tensor out = Tensor::zeros(d, {items});
+    d.kernel("peak", "fma_peak", shape.options()).launch(Range(items), Range(1), iters, a, b, out);
+    const std::vector<float> got = out.to_host();
+    for (size_t g = 0; g < items; ++g) {
+      std::vector<float> chain(shape.chains);
+      for (int c = 0; c < shape.chains; ++c) {
+        chain[c] = (float)g * 1e-6f + 0.01f * (float)c;
+        for (unsigned i = 0; i < iters; ++i) chain[c] = std::fma(chain[c], a, b);
+      }
+      double lane = 0;
+      for (float v : chain) lane += v;
+      CHECK(std::fabs(got[g] - lane * width) <= 1e-5 * lane * width);
+    }
+  }
   const DevicePeaks p = measure_peaks(d, 1);
   CHECK(p.gflops > 0.0);
   CHECK(p.gbs > 0.0);

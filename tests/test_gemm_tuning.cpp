@@ -225,7 +225,7 @@ TEST_CASE("gemm tuning: the shipped and fallback entries pass every variant", "[
   }
 }
 
-TEST_CASE("gemm tuning: the AVX-512 entry is today's values and the AVX2 one fits 16 registers",
+TEST_CASE("gemm tuning: the shipped entries are their measured values and AVX2's fits 16 registers",
           "[gemm][tuning]") {
   const GemmTuning* avx512 = shipped_gemm_tuning(tuning_key(fake_device("skylake-avx512")));
   REQUIRE(avx512);
@@ -234,6 +234,8 @@ TEST_CASE("gemm tuning: the AVX-512 entry is today's values and the AVX2 one fit
     const GemmTuning* avx2 = shipped_gemm_tuning(tuning_key(fake_device(target)));
     INFO(target);
     REQUIRE(avx2);
+    // Measured on a Zen 3 (docs/tuning.md); results and tables were made with these values.
+    CHECK(*avx2 == GemmTuning{6, 1, 6, 1, 4, 256, 1024, 8, 4});
     // A float16 is two ymm: accumulators plus a B row stay within 16 registers.
     CHECK(2 * avx2->mr * avx2->nv + 2 * avx2->nv <= 16);
     CHECK(2 * avx2->mr_kblocked * avx2->nv_kblocked + 2 * avx2->nv_kblocked <= 16);

@@ -8,6 +8,27 @@
 
 namespace momp {
 
+KernelOptions FmaPeakShape::options() const {
+  KernelOptions o;
+  o.def("VW", (long)vector_width).def("PEAK_CHAINS", (long)chains);
+  return o;
+}
+
+FmaPeakShape fma_peak_shape(int native_vector_width) {
+  FmaPeakShape s;
+  s.vector_width = native_vector_width >= 12 ? 16 : native_vector_width >= 6 ? 8 : 4;
+  s.chains = s.vector_width == 16 ? 16 : 12;
+  return s;
+}
+
+FmaPeakShape fma_peak_shape(const Device& device) {
+  cl_uint width = 0;
+  if (clGetDeviceInfo(device.id(), CL_DEVICE_NATIVE_VECTOR_WIDTH_FLOAT, sizeof(width), &width, nullptr) !=
+      CL_SUCCESS)
+    width = 16;
+  return fma_peak_shape((int)width);
+}
+
 DevicePeaks measure_peaks(Device& device, int repeats) {
   using clock = std::chrono::steady_clock;
   auto best_seconds = [&](const std::function<void()>& launch) {
@@ -27,9 +48,10 @@ DevicePeaks measure_peaks(Device& device, int repeats) {
     const size_t items = 4096;
     const unsigned iters = 2048;
     Tensor out = Tensor::empty(device, {items});
-    Kernel k = device.kernel("peak", "fma_peak");
+    const FmaPeakShape shape = fma_peak_shape(device);
+    Kernel k = device.kernel("peak", "fma_peak", shape.options());
     double s = best_seconds([&] { k.launch(Range(items), Range(64), iters, 0.999f, 0.001f, out); });
-    p.gflops = 2.0 * 16 * 16 * (double)iters * items / s * 1e-9;
+    p.gflops = shape.flops_per_item(iters) * items / s * 1e-9;
   }
   {
     const size_t n16 = size_t(1) << 20;  // 2^20 float16 = 64 MiB per buffer
