@@ -21,4 +21,19 @@ Var layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float
   return out;
 }
 
+bool defer_pre_norm(const Tape& tape, size_t rows, size_t cols) {
+  return !tape.recording() && rows > 0 && rows <= gemm_nt_rows_max() && cols > 0 &&
+         cols <= gemm_layer_norm_max_k();
+}
+
+PreNormed pre_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float eps) {
+  const size_t cols = x.shape().empty() ? 0 : x.shape().back();
+  const size_t rows = cols ? x.value().numel() / cols : 0;
+  if (!defer_pre_norm(tape, rows, cols)) return layer_norm(tape, x, gain, bias, eps);
+  check_shape("pre_norm", "gain", gain.value(), {cols});
+  check_shape("pre_norm", "bias", bias.value(), {cols});
+  MOMP_REQUIRE(eps >= 0, ShapeError, "pre_norm: eps " << eps << " is negative");
+  return PreNormed(x, GemmLayerNorm{gain.value(), bias.value(), 0, 0, eps}, 1);
+}
+
 }  // namespace momp

@@ -1,12 +1,36 @@
 // Differentiable layer norm over the last dimension (core/layer_norm.hpp): gradients for x,
 // gain and bias, each only when that input needs one.
 #pragma once
+#include <optional>
+
 #include "core/autograd.hpp"
+#include "core/gemm.hpp"
 #include "core/layer_norm.hpp"
 
 namespace momp {
 
 /// (x - mean) / sqrt(var + eps) * gain + bias over the last dimension; gain, bias [C].
 Var layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float eps = kLayerNormEps);
+
+/// A pre-norm sublayer's input: x's rows layer-normalised over the last dimension. Either `x`
+/// holds the normalised rows, or `norm` is set, x holds the raw rows, and every product that
+/// reads them (linear, linear_into_cache, grouped_linear, grouped_linear_into_cache) normalises
+/// them inside its own GEMM launch (core/gemm.hpp, GemmLayerNorm): the same bits, one launch
+/// fewer per sublayer of a decoding step. A Var converts to the first form.
+struct PreNormed {
+  PreNormed(const Var& normalised) : x(normalised) {}  // NOLINT(google-explicit-constructor)
+  PreNormed(const Var& raw, const GemmLayerNorm& fused, size_t norm_groups)
+      : x(raw), norm(fused), groups(norm_groups) {}
+  Var x;
+  std::optional<GemmLayerNorm> norm;
+  size_t groups = 1;  ///< the norm's groups: gain [groups, C] over x [..., groups * C]
+};
+
+/// Whether a pre-norm of `rows` rows of `cols` may be left to the products: nothing records
+/// (decoding, evaluation) and the products can fuse it (core/gemm.hpp, gemm_fuses_layer_norm).
+bool defer_pre_norm(const Tape& tape, size_t rows, size_t cols);
+
+/// layer_norm(x) as a PreNormed: deferred to the products when defer_pre_norm, else computed.
+PreNormed pre_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float eps = kLayerNormEps);
 
 }  // namespace momp

@@ -20,8 +20,11 @@ Tensor linear_epilogue_backward(const Var& out, const Var& residual, bool relu, 
   return dz;
 }
 
-void linear_into_cache(const Tensor& x, const Tensor& w, const Tensor& bias, const Tensor& cache,
+void linear_into_cache(const PreNormed& input, const Tensor& w, const Tensor& bias, const Tensor& cache,
                        size_t pos) {
+  const Tensor& x = input.x.value();
+  MOMP_REQUIRE(input.groups == 1, ShapeError,
+               "linear_into_cache: a pre-norm of " << input.groups << " groups needs a grouped product");
   MOMP_REQUIRE(w.rank() == 2 && x.rank() == 3 && cache.rank() == 3 && x.dim(2) == w.dim(1) &&
                    cache.dim(2) == w.dim(0) && cache.dim(0) == x.dim(0) && pos + x.dim(1) <= cache.dim(1),
                ShapeError,
@@ -39,10 +42,14 @@ void linear_into_cache(const Tensor& x, const Tensor& w, const Tensor& bias, con
     s.c = {L * out_f, 0, 0};
   }
   const Tensor rows(cache.storage(), cache.offset() + pos * out_f, {cache.numel() - pos * out_f}, DType::f32);
-  gemm_strided(s, x, w, rows, bias);
+  gemm_strided(s, x, w, rows, bias, Tensor(), input.norm ? &*input.norm : nullptr);
 }
 
-Var linear(Tape& tape, const Var& x, const Var& w, const Var* bias, const LinearEpilogue& epilogue) {
+Var linear(Tape& tape, const PreNormed& input, const Var& w, const Var* bias,
+           const LinearEpilogue& epilogue) {
+  const Var& x = input.x;
+  MOMP_REQUIRE(input.groups == 1, ShapeError,
+               "linear: a pre-norm of " << input.groups << " groups needs grouped_linear");
   MOMP_REQUIRE(
       w.defined() && w.value().rank() == 2, ShapeError,
       "linear: w has shape " << (w.defined() ? shape_str(w.shape()) : "[]") << ", expected [out, in]");
@@ -66,7 +73,11 @@ Var linear(Tape& tape, const Var& x, const Var& w, const Var* bias, const Linear
   s.beta = residual ? 1.0f : 0.0f;
   s.relu = epilogue.relu;
   gemm_strided(s, x.value(), w.value(), y, bias ? bias->value() : Tensor(),
-               residual ? residual->value() : Tensor());
+               residual ? residual->value() : Tensor(), input.norm ? &*input.norm : nullptr);
+  if (input.norm) {
+    MOMP_CHECK(!tape.recording(), "linear: a deferred pre-norm on a recording tape");
+    return Var::constant(y);
+  }
 
   Var b = bias ? *bias : Var();
   Var res = residual ? *residual : Var();

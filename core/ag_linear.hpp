@@ -3,6 +3,7 @@
 // Forward and backward run on the GEMM of core/gemm.hpp; the bias gradient is its
 // deterministic column reduction, so the whole op has fixed-order sums (same bits every run).
 #pragma once
+#include "core/ag_layer_norm.hpp"
 #include "core/autograd.hpp"
 
 namespace momp {
@@ -17,14 +18,17 @@ struct LinearEpilogue {
 
 /// y [..., out] = x w^T (+ bias), with `epilogue`. Backward (for whichever inputs need a
 /// gradient), with dz = dy (times y > 0 under the ReLU): dx = dz w, dw += dz^T x, db += column
-/// sums of dz (over every leading index), dresidual += dz.
-Var linear(Tape& tape, const Var& x, const Var& w, const Var* bias = nullptr,
+/// sums of dz (over every leading index), dresidual += dz. A deferred pre-norm (PreNormed,
+/// core/ag_layer_norm.hpp) runs in the GEMM's launch; it never records.
+Var linear(Tape& tape, const PreNormed& x, const Var& w, const Var* bias = nullptr,
            const LinearEpilogue& epilogue = {});
 
 /// Inference (no gradient): x [B, T, in] w^T (+ bias) written straight into rows pos .. pos+T-1
 /// of cache [B, L, out] (a decoding step's keys or values): one GEMM batched over B whose C rows
-/// are the cache's, instead of a GEMM and a copy. The other rows are left as they are.
-void linear_into_cache(const Tensor& x, const Tensor& w, const Tensor& bias, const Tensor& cache, size_t pos);
+/// are the cache's, instead of a GEMM and a copy. The other rows are left as they are. A
+/// deferred pre-norm runs in the GEMM's launch.
+void linear_into_cache(const PreNormed& x, const Tensor& w, const Tensor& bias, const Tensor& cache,
+                       size_t pos);
 
 /// For the backward of an op with a LinearEpilogue (this one and grouped_linear): the gradient
 /// at the GEMM's output as [rows, cols] (out's gradient masked by out > 0 under the ReLU, where

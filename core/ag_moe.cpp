@@ -21,8 +21,24 @@ Shape with_last(Shape s, size_t last) {
 
 }  // namespace
 
-Var grouped_linear(Tape& tape, const Var& x, const Var& w, const Var* bias, bool shared_input,
+namespace {
+// A deferred grouped pre-norm for a product batched over the G groups (batch_outer = g): gain
+// and bias rows of group g at g * C.
+const GemmLayerNorm* group_norm(const PreNormed& x, size_t G, size_t C, bool shared_input, const char* op,
+                                GemmLayerNorm& out) {
+  if (!x.norm) return nullptr;
+  MOMP_REQUIRE(!shared_input && x.groups == G, ShapeError,
+               op << ": a pre-norm of " << x.groups << " groups for " << G << " groups"
+                  << (shared_input ? " with a shared input" : ""));
+  out = *x.norm;
+  out.stride_outer = C, out.stride_inner = 0;
+  return &out;
+}
+}  // namespace
+
+Var grouped_linear(Tape& tape, const PreNormed& input, const Var& w, const Var* bias, bool shared_input,
                    const LinearEpilogue& epilogue) {
+  const Var& x = input.x;
   MOMP_REQUIRE(w.defined() && w.value().rank() == 3, ShapeError,
                "grouped_linear: w has shape " << (w.defined() ? shape_str(w.shape()) : "[]")
                                               << ", expected [groups, out, in]");
@@ -57,8 +73,14 @@ Var grouped_linear(Tape& tape, const Var& x, const Var& w, const Var* bias, bool
     fwd.c = fwd.r = {G * out_f, 0, 0};
     fwd.bias = {0, 0, 0};
   }
+  GemmLayerNorm norm;
+  const GemmLayerNorm* fused = group_norm(input, G, in_f, shared_input, "grouped_linear", norm);
   gemm_strided(fwd, x.value(), w.value(), y, bias ? bias->value() : Tensor(),
-               residual ? residual->value() : Tensor());
+               residual ? residual->value() : Tensor(), fused);
+  if (fused) {
+    MOMP_CHECK(!tape.recording(), "grouped_linear: a deferred pre-norm on a recording tape");
+    return Var::constant(y);
+  }
 
   Var b = bias ? *bias : Var();
   Var res = residual ? *residual : Var();
@@ -102,8 +124,9 @@ Var grouped_linear(Tape& tape, const Var& x, const Var& w, const Var* bias, bool
   return out;
 }
 
-void grouped_linear_into_cache(const Tensor& x, const Tensor& w, const Tensor& bias, const Tensor& cache,
-                               size_t pos) {
+void grouped_linear_into_cache(const PreNormed& input, const Tensor& w, const Tensor& bias,
+                               const Tensor& cache, size_t pos) {
+  const Tensor& x = input.x.value();
   MOMP_REQUIRE(w.rank() == 3 && x.rank() == 3 && cache.rank() == 3, ShapeError,
                "grouped_linear_into_cache: x " << shape_str(x.shape()) << ", w " << shape_str(w.shape())
                                                << ", cache " << shape_str(cache.shape()));
@@ -128,8 +151,10 @@ void grouped_linear_into_cache(const Tensor& x, const Tensor& w, const Tensor& b
     s.c.ld = L * G * out_f;
   }
   const size_t start = pos * G * out_f;
+  GemmLayerNorm norm;
+  const GemmLayerNorm* fused = group_norm(input, G, in_f, false, "grouped_linear_into_cache", norm);
   gemm_strided(s, x, w, Tensor(cache.storage(), cache.offset() + start, {cache.numel() - start}, DType::f32),
-               bias);
+               bias, Tensor(), fused);
 }
 
 Var grouped_layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float eps) {
@@ -180,6 +205,21 @@ Var grouped_layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bia
     });
   }
   return out;
+}
+
+PreNormed grouped_pre_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float eps) {
+  MOMP_REQUIRE(gain.defined() && gain.value().rank() == 2, ShapeError,
+               "grouped_pre_norm: gain has shape " << (gain.defined() ? shape_str(gain.shape()) : "[]")
+                                                   << ", expected [groups, C]");
+  const size_t G = gain.shape()[0], C = gain.shape()[1];
+  const size_t rows = last_dim(x) ? x.value().numel() / last_dim(x) : 0;
+  if (!defer_pre_norm(tape, rows, C)) return grouped_layer_norm(tape, x, gain, bias, eps);
+  check_shape("grouped_pre_norm", "bias", bias.value(), {G, C});
+  MOMP_REQUIRE(last_dim(x) == G * C, ShapeError,
+               "grouped_pre_norm: x has shape " << shape_str(x.shape()) << ", expected [..., " << G * C
+                                                << "] for gain " << shape_str(gain.shape()));
+  MOMP_REQUIRE(eps >= 0, ShapeError, "grouped_pre_norm: eps " << eps << " is negative");
+  return PreNormed(x, GemmLayerNorm{gain.value(), bias.value(), 0, 0, eps}, G);
 }
 
 namespace {

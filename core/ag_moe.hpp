@@ -18,19 +18,27 @@ namespace momp {
 /// stacked [G * out, in] weight); otherwise x is [..., G * in]. y is [..., G * out].
 /// With `epilogue` (core/ag_linear.hpp), y = relu(residual + x_g w[g]^T + b[g]) in the same
 /// GEMM launch (residual [..., G * out]).
-Var grouped_linear(Tape& tape, const Var& x, const Var& w, const Var* bias, bool shared_input,
+/// A deferred pre-norm (grouped_pre_norm, one norm per group) runs in the GEMM's launch and
+/// never records.
+Var grouped_linear(Tape& tape, const PreNormed& x, const Var& w, const Var* bias, bool shared_input,
                    const LinearEpilogue& epilogue = {});
 
 /// Inference (no gradient): grouped_linear of x [B, T, G * in] written straight into rows
 /// pos .. pos+T-1 of cache [B, L, G * out] (a decoding step's keys or values): one GEMM batched
-/// over groups and sentences whose C rows are the cache's, instead of a GEMM and a copy.
-void grouped_linear_into_cache(const Tensor& x, const Tensor& w, const Tensor& bias, const Tensor& cache,
+/// over groups and sentences whose C rows are the cache's, instead of a GEMM and a copy. A
+/// deferred grouped pre-norm runs in the GEMM's launch.
+void grouped_linear_into_cache(const PreNormed& x, const Tensor& w, const Tensor& bias, const Tensor& cache,
                                size_t pos);
 
 /// Layer norm of each group's C features (x [..., G * C]), then the group's own gain and bias
 /// (gain, bias [G, C]): the normalisation without affine (core/layer_norm.hpp with unit gain)
 /// followed by a grouped affine op, both in one closure.
 Var grouped_layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float eps = kLayerNormEps);
+
+/// grouped_layer_norm(x) as a PreNormed (core/ag_layer_norm.hpp): deferred to the grouped
+/// products when defer_pre_norm, else computed.
+PreNormed grouped_pre_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias,
+                           float eps = kLayerNormEps);
 
 /// y[r, :] = sum_k alpha[r, k] ye[r, k, :]: ye [..., K * F], alpha [..., K], y [..., F].
 /// Backward: dye_k = alpha_k dy, dalpha_k = <ye_k, dy>.

@@ -15,6 +15,8 @@ namespace {
 // 16; at 32 rows 10-25% slower with the machine loaded, even (MOMP) or faster (PT) on a quiet
 // one. The limit is a tuning candidate (docs/tuning.md) once momp tune times decoding shapes.
 constexpr size_t kNtRowsMax = 16, kNtRowBlock = 8;
+// gemm_nt_rows's LN_KMAX: a fused layer norm's rows live in SR * 1024 floats of local memory.
+constexpr size_t kLayerNormMaxK = 1024;
 
 size_t round_up_pow2(size_t n) {
   size_t p = 1;
@@ -109,8 +111,15 @@ void check_fits(const char* what, const Tensor& t, size_t rows, size_t cols, con
 
 }  // namespace
 
+size_t gemm_nt_rows_max() { return kNtRowsMax; }
+size_t gemm_layer_norm_max_k() { return kLayerNormMaxK; }
+
+bool gemm_fuses_layer_norm(const GemmSpec& s) {
+  return s.trans_b && !s.trans_a && s.m <= kNtRowsMax && s.k > 0 && s.k <= kLayerNormMaxK;
+}
+
 void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Tensor& c, const Tensor& bias,
-                  const Tensor& residual) {
+                  const Tensor& residual, const GemmLayerNorm* ln) {
   MOMP_REQUIRE(s.batch_outer >= 1 && s.batch_inner >= 1, ShapeError,
                "gemm: batch " << s.batch_outer << "x" << s.batch_inner << " is empty");
   if (s.m == 0 || s.n == 0) return;
@@ -123,6 +132,16 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
     check_fits("B", b, s.trans_b ? s.n : s.k, s.trans_b ? s.k : s.n, s.b, outer, inner);
   }
   check_fits("C", c, s.m, s.n, s.c, outer, inner);
+  if (ln) {
+    MOMP_REQUIRE(gemm_fuses_layer_norm(s), ShapeError,
+                 "gemm: a fused layer norm needs op(A) = A, op(B) = B^T, at most "
+                     << kNtRowsMax << " rows and 1 <= K <= " << kLayerNormMaxK << ", got M=" << s.m << " K="
+                     << s.k << (s.trans_a ? " trans_a" : "") << (s.trans_b ? "" : " without trans_b"));
+    MOMP_REQUIRE(ln->eps >= 0, ShapeError, "gemm: layer norm eps " << ln->eps << " is negative");
+    const GemmOperand ln_op{s.k, ln->stride_outer, ln->stride_inner};
+    check_fits("layer norm gain", ln->gain, 1, s.k, ln_op, outer, inner);
+    check_fits("layer norm bias", ln->bias, 1, s.k, ln_op, outer, inner);
+  }
   if (bias.defined())
     check_fits("bias", bias, 1, s.n, GemmOperand{s.n, s.bias.stride_outer, s.bias.stride_inner}, outer,
                inner);
@@ -150,8 +169,10 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
 
   // Few rows times B^T (a decoding step's Linear layers): dot products along k, no transpose.
   if (s.trans_b && !s.trans_a && s.m <= kNtRowsMax) {
-    label("gemm_nt_rows");
-    dev.kernel("gemm", "gemm_nt_rows")
+    label(ln ? "gemm_nt_rows+layer_norm" : "gemm_nt_rows");
+    const Tensor& ln_gain = ln ? ln->gain : c;  // any valid buffer when there is no layer norm
+    const Tensor& ln_bias = ln ? ln->bias : c;
+    dev.kernel("gemm", "gemm_nt_rows", ln ? KernelOptions().def("LN", 1L) : KernelOptions())
         .launch(Range(s.n, (s.m + kNtRowBlock - 1) / kNtRowBlock, batches),
                 Range(std::min<size_t>(64, round_up_pow2(s.n)), 1, 1), (unsigned)s.m, (unsigned)s.n,
                 (unsigned)s.k, s.alpha, s.beta, (unsigned)inner, a, (uint64_t)s.a.ld,
@@ -159,7 +180,9 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
                 (uint64_t)s.b.stride_outer, (uint64_t)s.b.stride_inner, c, (uint64_t)s.c.ld,
                 (uint64_t)s.c.stride_outer, (uint64_t)s.c.stride_inner, (unsigned)(bias.defined() ? 1 : 0),
                 bias_t, (uint64_t)s.bias.stride_outer, (uint64_t)s.bias.stride_inner, r_t, (uint64_t)r_op.ld,
-                (uint64_t)r_op.stride_outer, (uint64_t)r_op.stride_inner, (unsigned)s.relu);
+                (uint64_t)r_op.stride_outer, (uint64_t)r_op.stride_inner, (unsigned)s.relu, ln_gain, ln_bias,
+                (uint64_t)(ln ? ln->stride_outer : 0), (uint64_t)(ln ? ln->stride_inner : 0),
+                ln ? ln->eps : 0.0f);
     return;
   }
 

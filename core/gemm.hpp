@@ -59,12 +59,32 @@ void gemm_bias(const Tensor& a, const Tensor& b, const Tensor& bias, const Tenso
 void gemm_batched(const Tensor& a, const Tensor& b, const Tensor& c, bool trans_a, bool trans_b,
                   float alpha = 1.0f, float beta = 0.0f, const Tensor& bias = Tensor());
 
+/// A layer norm of A's rows fused into the product: a pre-norm Linear in a decoding step, one
+/// launch instead of two. The product reads (x - mean) * rstd * gain + bias for each row x of A,
+/// with mean and rstd computed as kernels/layer_norm.cl computes them, so C has the bits that
+/// layer_norm then gemm would give. gain and bias hold K values per batch matrix at these
+/// element strides (0: one shared by every matrix of that level).
+struct GemmLayerNorm {
+  Tensor gain, bias;
+  size_t stride_outer = 0, stride_inner = 0;
+  float eps = 1e-5f;
+};
+
+/// Whether `spec` takes a GemmLayerNorm: op(A) = A, op(B) = B^T, few rows (the decoding step's
+/// Linears, gemm_nt_rows in kernels/gemm.cl: at most gemm_nt_rows_max()) and rows of at most
+/// gemm_layer_norm_max_k() (normalised in local memory).
+bool gemm_fuses_layer_norm(const GemmSpec& spec);
+size_t gemm_nt_rows_max();
+size_t gemm_layer_norm_max_k();
+
 /// The general form: sizes, transposes and strides from `spec`; `bias` optional (undefined for
 /// none); `residual` optional: beta scales it (layout spec.r) instead of C, so C = residual +
-/// op(A) op(B) + bias is one launch with beta 1. Throws ShapeError when a matrix does not fit
-/// inside its tensor.
+/// op(A) op(B) + bias is one launch with beta 1; `layer_norm` optional, for a spec that
+/// gemm_fuses_layer_norm (else ShapeError). Throws ShapeError when a matrix does not fit inside
+/// its tensor.
 void gemm_strided(const GemmSpec& spec, const Tensor& a, const Tensor& b, const Tensor& c,
-                  const Tensor& bias = Tensor(), const Tensor& residual = Tensor());
+                  const Tensor& bias = Tensor(), const Tensor& residual = Tensor(),
+                  const GemmLayerNorm* layer_norm = nullptr);
 
 /// A decode's weights held fixed: while one is alive on a device, a GEMM whose op(B) = B^T lies
 /// in one of `storages` (a model's parameter buffers) transposes that B once and reuses the copy

@@ -231,8 +231,12 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
 // for such an M costs more than the product, and a launch). Work-item (n, row block, z):
 // C[m, n] for the SR rows of its block; each dot product is two float16 partial sums over k,
 // summed in a fixed tree, then the scalar tail: the same order on every run. The epilogue is
-// gemm's.
+// gemm's. With LN (a decoding step's pre-norm Linear) A's rows are layer-normalised first,
+// once per work-group, into local memory.
 #define SR 8
+// The longest row a fused layer norm takes (core/gemm.cpp, gemm_fuses_layer_norm): its rows are
+// normalised into SR * LN_KMAX floats of local memory (32 KB).
+#define LN_KMAX 1024
 __kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float alpha, const float beta,
                            const uint inner_count,
                            CTENSOR(float, a), const ulong lda, const ulong a_so, const ulong a_si,
@@ -240,15 +244,65 @@ __kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float
                            TENSOR(float, c), const ulong ldc, const ulong c_so, const ulong c_si,
                            const uint has_bias, CTENSOR(float, bias), const ulong bias_so,
                            const ulong bias_si, CTENSOR(float, r), const ulong ldr, const ulong r_so,
-                           const ulong r_si, const uint relu) {
+                           const ulong r_si, const uint relu, CTENSOR(float, ln_gain),
+                           CTENSOR(float, ln_bias), const ulong ln_so, const ulong ln_si,
+                           const float ln_eps) {
   const uint n = get_global_id(0);
   const uint m0 = get_global_id(1) * SR;
+#if LN
+  if (m0 >= M) return;  // the whole work-group: it spans columns only (the barrier below)
+#else
   if (n >= N || m0 >= M) return;
+#endif
   const uint z = get_global_id(2);
   const ulong zo = z / inner_count, zi = z % inner_count;
   __global const float* A = AT(a) + zo * a_so + zi * a_si + (ulong)m0 * lda;
   __global const float* Bn = AT(b) + zo * b_so + zi * b_si + (ulong)n * ldb;
   const uint rows = min((uint)SR, M - m0);
+#if LN
+  // The block's rows, normalised once per work-group into local memory (every item of a group
+  // has the same rows: the group spans columns only) with mean and rstd exactly as
+  // layer_norm_forward computes them (float8 sums in its tree order, then the tail; biased
+  // variance): each normalised element, and so the product, has the bits a separate layer norm
+  // launch would have given.
+  __local float xn[SR * LN_KMAX];
+  if (get_local_id(0) == 0) {
+    __global const float* lg = AT(ln_gain) + zo * ln_so + zi * ln_si;
+    __global const float* lb = AT(ln_bias) + zo * ln_so + zi * ln_si;
+    const uint k8 = K / 8 * 8;
+    for (uint r = 0; r < rows; ++r) {
+      __global const float* xr = A + (ulong)r * lda;
+      float8 sv = (float8)(0.0f);
+      float st = 0.0f;
+      for (uint k = 0; k < k8; k += 8) sv += vload8(0, xr + k);
+      for (uint k = k8; k < K; ++k) st += xr[k];
+      float4 s4 = sv.lo + sv.hi;
+      const float m = ((s4.x + s4.y) + (s4.z + s4.w) + st) / (float)K;
+      sv = (float8)(0.0f);
+      st = 0.0f;
+      for (uint k = 0; k < k8; k += 8) {
+        const float8 d = vload8(0, xr + k) - m;
+        sv += d * d;
+      }
+      for (uint k = k8; k < K; ++k) st += (xr[k] - m) * (xr[k] - m);
+      s4 = sv.lo + sv.hi;
+      const float rs = 1.0f / sqrt(((s4.x + s4.y) + (s4.z + s4.w) + st) / (float)K + ln_eps);
+      __local float* out = xn + r * K;
+      for (uint k = 0; k < k8; k += 8) {
+        const float8 h = (vload8(0, xr + k) - m) * rs;
+        vstore8(h * vload8(0, lg + k) + vload8(0, lb + k), 0, out + k);
+      }
+      for (uint k = k8; k < K; ++k) out[k] = (xr[k] - m) * rs * lg[k] + lb[k];
+    }
+  }
+  barrier(CLK_LOCAL_MEM_FENCE);
+  if (n >= N) return;
+#define A_VEC(r, k) vload16(0, xn + (r) * K + (k))
+#define A_ELEM(r, k) xn[(r) * K + (k)]
+#else
+#define A_VEC(r, k) vload16(0, A + (ulong)(r) * lda + (k))
+#define A_ELEM(r, k) A[(ulong)(r) * lda + (k)]
+#endif
   // Two independent float16 partial sums per row: one accumulator alone waits on the latency of
   // its previous add every step.
   float16 acc0[SR], acc1[SR];
@@ -260,8 +314,8 @@ __kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float
 #pragma unroll
     for (int r = 0; r < SR; ++r)
       if ((uint)r < rows) {
-        acc0[r] += vload16(0, A + (ulong)r * lda + k) * b0;
-        acc1[r] += vload16(0, A + (ulong)r * lda + k + 16) * b1;
+        acc0[r] += A_VEC(r, k) * b0;
+        acc1[r] += A_VEC(r, k + 16) * b1;
       }
   }
   __global float* C = AT(c) + zo * c_so + zi * c_si;
@@ -273,7 +327,7 @@ __kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float
     const float4 h4 = h8.lo + h8.hi;
     const float2 h2 = h4.lo + h4.hi;
     float sum = h2.x + h2.y;
-    for (uint k = k32; k < K; ++k) sum += A[(ulong)r * lda + k] * Bn[k];
+    for (uint k = k32; k < K; ++k) sum += A_ELEM(r, k) * Bn[k];
     float y = alpha * sum;
     if (beta != 0.0f) y += beta * R[(ulong)(m0 + r) * ldr + n];  // beta == 0 never reads R
     if (has_bias) y += bias[n];

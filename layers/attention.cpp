@@ -50,27 +50,27 @@ KVCache MultiHeadAttention::project(Tape& tape, const Var& key_value) {
   return {k_->forward(tape, key_value).value(), v_->forward(tape, key_value).value()};
 }
 
-Var MultiHeadAttention::forward_cached(Tape& tape, const Var& x_new, const KVCache& cache, size_t pos,
+Var MultiHeadAttention::forward_cached(Tape& tape, const PreNormed& x_new, const KVCache& cache, size_t pos,
                                        const Var* residual) {
   MOMP_CHECK(!tape.recording(), path() << ": cached attention is inference-only (tape records)");
-  const size_t tn = x_new.shape()[1];
+  const size_t tn = x_new.x.shape()[1];
   MOMP_REQUIRE(cache.k.rank() == 3 && pos + tn <= cache.k.dim(1), ShapeError,
                path() << ": positions " << pos << ".." << pos + tn << " exceed the cache of "
                       << shape_str(cache.k.shape()));
-  Var q = q_->forward(tape, x_new);
+  Var q = q_->forward(tape, x_new, LinearEpilogue{});
   // The new rows' keys and values go straight into their cache rows: one GEMM each, no copy.
-  k_->forward_into_cache(x_new.value(), cache.k, pos);
-  v_->forward_into_cache(x_new.value(), cache.v, pos);
+  k_->forward_into_cache(x_new, cache.k, pos);
+  v_->forward_into_cache(x_new, cache.v, pos);
   AttentionOptions masks;
   masks.causal = true;       // query row i (position pos+i) sees cache rows 0..pos+i;
   masks.query_offset = pos;  // rows beyond are never read
   return attend(tape, q, cache, masks, residual);
 }
 
-Var MultiHeadAttention::forward_over(Tape& tape, const Var& query, const KVCache& cache,
+Var MultiHeadAttention::forward_over(Tape& tape, const PreNormed& query, const KVCache& cache,
                                      AttentionOptions masks, const Var* residual) {
   MOMP_CHECK(!tape.recording(), path() << ": cached attention is inference-only (tape records)");
-  return attend(tape, q_->forward(tape, query), cache, masks, residual);
+  return attend(tape, q_->forward(tape, query, LinearEpilogue{}), cache, masks, residual);
 }
 
 Var MultiHeadAttention::attend(Tape& tape, const Var& q, const KVCache& cache, AttentionOptions masks,

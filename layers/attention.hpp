@@ -42,11 +42,13 @@ class MultiHeadAttention : public Layer {
   /// and values into rows pos.. of `cache` (the projections' GEMMs write there), then attends
   /// over rows 0 .. pos+Tn-1. Equals rows pos.. of forward(prefix, prefix, causal). With
   /// `residual` [B, Tn, d], returns residual + that (in the output Linear's epilogue).
-  Var forward_cached(Tape& tape, const Var& x_new, const KVCache& cache, size_t pos,
+  /// x_new may be a deferred pre-norm (core/ag_layer_norm.hpp): q, k and v each normalise it in
+  /// their GEMM's launch.
+  Var forward_cached(Tape& tape, const PreNormed& x_new, const KVCache& cache, size_t pos,
                      const Var* residual = nullptr);
   /// query [B, Tq, d] over precomputed keys/values (cross-attention); masks as forward();
   /// `residual` as forward_cached.
-  Var forward_over(Tape& tape, const Var& query, const KVCache& cache, AttentionOptions masks,
+  Var forward_over(Tape& tape, const PreNormed& query, const KVCache& cache, AttentionOptions masks,
                    const Var* residual = nullptr);
 
  private:

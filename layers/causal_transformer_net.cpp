@@ -79,7 +79,8 @@ GroupedEncoderLayer::GroupedEncoderLayer(size_t G, const CausalNetOptions& o, La
 Var GroupedEncoderLayer::forward(Tape& tape, const Var& x, const Tensor& lengths, const Tensor* k_cache,
                                  const Tensor* v_cache, size_t offset) {
   const float p = o_.dropout;
-  Var xn = grouped_layer_norm(tape, x, ln1_g_->var, ln1_b_->var);
+  // In a decoding step each pre-norm runs inside the GEMMs that read it (grouped_pre_norm).
+  PreNormed xn = grouped_pre_norm(tape, x, ln1_g_->var, ln1_b_->var);
   Var q = grouped_linear(tape, xn, wq_->var, &bq_->var, false);
   AttentionOptions masks;
   masks.heads = groups_ * o_.num_heads;  // the groups are extra heads: [B, T, G * H * dh]
@@ -94,8 +95,8 @@ Var GroupedEncoderLayer::forward(Tape& tape, const Var& x, const Tensor& lengths
     const size_t T = x.shape()[1], max_len = k_cache->shape()[1];
     MOMP_REQUIRE(offset + T <= max_len, ShapeError,
                  path() << ": cache of " << max_len << " positions is full (" << offset + T << " needed)");
-    grouped_linear_into_cache(xn.value(), wk_->var.value(), bk_->var.value(), *k_cache, offset);
-    grouped_linear_into_cache(xn.value(), wv_->var.value(), bv_->var.value(), *v_cache, offset);
+    grouped_linear_into_cache(xn, wk_->var.value(), bk_->var.value(), *k_cache, offset);
+    grouped_linear_into_cache(xn, wv_->var.value(), bv_->var.value(), *v_cache, offset);
     masks.query_offset = offset;
     a = attention(tape, q, Var::constant(*k_cache), Var::constant(*v_cache), masks);
   } else {
@@ -104,7 +105,7 @@ Var GroupedEncoderLayer::forward(Tape& tape, const Var& x, const Tensor& lengths
                   grouped_linear(tape, xn, wv_->var, &bv_->var, false), masks);
   }
   Var h = residual_branch(tape, x, a, wo_->var, bo_->var, p);
-  Var hn = grouped_layer_norm(tape, h, ln2_g_->var, ln2_b_->var);
+  PreNormed hn = grouped_pre_norm(tape, h, ln2_g_->var, ln2_b_->var);
   Var u = dropout(tape, grouped_linear(tape, hn, w1_->var, &b1_->var, false, {nullptr, true}), p);
   return residual_branch(tape, h, u, w2_->var, b2_->var, p);
 }
@@ -169,8 +170,8 @@ Var GroupedCausalNet::forward(Tape& tape, const Var& r, const Tensor& lengths, S
     h = cache ? layers_[i]->forward(tape, h, lengths, &cache->k[i], &cache->v[i], offset)
               : layers_[i]->forward(tape, h, lengths);
   if (cache) cache->length += r.shape()[1];
-  h = grouped_layer_norm(tape, h, ln_g_->var, ln_b_->var);
-  return grouped_linear(tape, h, w_out_->var, &b_out_->var, false);
+  return grouped_linear(tape, grouped_pre_norm(tape, h, ln_g_->var, ln_b_->var), w_out_->var, &b_out_->var,
+                        false);
 }
 
 MOMP_REGISTER_LAYER(MixtureNetwork, "causal_transformer", GroupedCausalNet);

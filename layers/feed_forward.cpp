@@ -29,7 +29,7 @@ std::string FeedForward::describe() const {
 // The ReLU, and with dropout the identity the residual, are the GEMMs' epilogues
 // (core/ag_linear.hpp): two launches fewer per call.
 Var FeedForward::forward(Tape& tape, const Var& x, const SeqContext&) {
-  Var h = dropout(tape, in_->forward(tape, norm_->forward(tape, x), {nullptr, true}), p());
+  Var h = dropout(tape, in_->forward(tape, norm_->pre_norm(tape, x), {nullptr, true}), p());
   if (skip_identity_dropout(tape, p())) return out_->forward(tape, h, {&x});
   return add(tape, x, dropout(tape, out_->forward(tape, h), p()));
 }

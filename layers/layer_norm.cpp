@@ -23,4 +23,8 @@ Var LayerNorm::forward(Tape& tape, const Var& x, const SeqContext&) {
   return layer_norm(tape, x, gain_->var, bias_->var, options_.eps);
 }
 
+PreNormed LayerNorm::pre_norm(Tape& tape, const Var& x) {
+  return momp::pre_norm(tape, x, gain_->var, bias_->var, options_.eps);
+}
+
 }  // namespace momp

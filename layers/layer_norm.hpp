@@ -1,5 +1,6 @@
 // LayerNorm over the last dimension: gain 1 and bias 0 at init, eps 1e-6 (PT and SLT).
 #pragma once
+#include "core/ag_layer_norm.hpp"
 #include "core/layer_norm.hpp"
 #include "layers/sequence_layer.hpp"
 
@@ -16,6 +17,9 @@ class LayerNorm : public SequenceLayer {
   std::string type() const override { return "layer_norm"; }
   std::string describe() const override { return std::to_string(options_.dim); }
   Var forward(Tape& tape, const Var& x, const SeqContext& ctx = {}) override;
+  /// A pre-norm sublayer's input: forward(x), or, in a decoding step, the norm deferred to the
+  /// products that read it (core/ag_layer_norm.hpp, pre_norm).
+  PreNormed pre_norm(Tape& tape, const Var& x);
 
  private:
   Options options_;

@@ -28,11 +28,11 @@ Var Linear::forward(Tape& tape, const Var& x, const SeqContext&) {
   return forward(tape, x, LinearEpilogue{});
 }
 
-Var Linear::forward(Tape& tape, const Var& x, const LinearEpilogue& epilogue) {
+Var Linear::forward(Tape& tape, const PreNormed& x, const LinearEpilogue& epilogue) {
   return linear(tape, x, weight_->var, bias_ ? &bias_->var : nullptr, epilogue);
 }
 
-void Linear::forward_into_cache(const Tensor& x, const Tensor& cache, size_t pos) const {
+void Linear::forward_into_cache(const PreNormed& x, const Tensor& cache, size_t pos) const {
   linear_into_cache(x, weight_->var.value(), bias_ ? bias_->var.value() : Tensor(), cache, pos);
 }
 

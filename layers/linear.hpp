@@ -17,11 +17,12 @@ class Linear : public SequenceLayer {
   std::string type() const override { return "linear"; }
   std::string describe() const override;
   Var forward(Tape& tape, const Var& x, const SeqContext& ctx = {}) override;
-  /// forward with the GEMM's epilogue: relu(residual + x w^T + b) (core/ag_linear.hpp).
-  Var forward(Tape& tape, const Var& x, const LinearEpilogue& epilogue);
+  /// forward with the GEMM's epilogue: relu(residual + x w^T + b), and a pre-norm input
+  /// (core/ag_linear.hpp).
+  Var forward(Tape& tape, const PreNormed& x, const LinearEpilogue& epilogue);
   /// Inference: x [B, T, in] through the layer into rows pos.. of cache [B, L, out]
   /// (core/ag_linear.hpp, linear_into_cache).
-  void forward_into_cache(const Tensor& x, const Tensor& cache, size_t pos) const;
+  void forward_into_cache(const PreNormed& x, const Tensor& cache, size_t pos) const;
   const Param& weight() const { return *weight_; }
 
  private:

@@ -47,8 +47,9 @@ Var DecoderLayer::step(Tape& tape, const Var& x, const DecoderLayerCache& cache,
   // Decoding never trains, so dropout is the identity and the residuals are the output
   // Linears' epilogues.
   MOMP_CHECK(!tape.training(), path() << ": a decoding step runs in evaluation mode");
-  Var h1 = self_attn_->forward_cached(tape, self_norm_->forward(tape, x), cache.self, pos, &x);
-  Var h = cross_attn_->forward_over(tape, cross_norm_->forward(tape, h1), cache.cross, cross_masks, &h1);
+  // Each pre-norm runs inside the GEMMs that read it (LayerNorm::pre_norm): one launch fewer.
+  Var h1 = self_attn_->forward_cached(tape, self_norm_->pre_norm(tape, x), cache.self, pos, &x);
+  Var h = cross_attn_->forward_over(tape, cross_norm_->pre_norm(tape, h1), cache.cross, cross_masks, &h1);
   return ff_->forward(tape, h);
 }
 

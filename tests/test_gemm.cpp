@@ -4,6 +4,7 @@
 #include <cstring>
 
 #include "core/gemm.hpp"
+#include "core/layer_norm.hpp"
 #include "tests/opcase_test.hpp"
 
 using namespace momp;
@@ -186,4 +187,86 @@ TEST_CASE("FrozenWeights transposes a held weight once per scope", "[gemm]") {
   Tensor after = Tensor::empty(d, {M, N});
   gemm(a, w, after, false, true);
   require_near(after.to_host(), host_nt(a, other));
+}
+
+// A decoding step's pre-norm Linear in one launch (GemmLayerNorm): per group g of G, rows of x
+// [M, G * K] normalised with gain/bias [G, K], times w_g [N, K]^T, plus bias and a residual.
+// Against a host reference in double, and bit for bit against the layer norm kernel then the
+// same GEMM, at rows that fill one row block, several, and a K with tails of 8 and 32.
+TEST_CASE("gemm with a fused layer norm equals layer_norm then gemm bit for bit", "[gemm]") {
+  Device& d = test::test_device();
+  struct Shape3 {
+    size_t m, k, n, groups;
+  };
+  for (const Shape3 sh : {Shape3{1, 128, 37, 1}, Shape3{7, 37, 20, 3}, Shape3{16, 300, 5, 2}}) {
+    const size_t M = sh.m, K = sh.k, N = sh.n, G = sh.groups;
+    INFO("M=" << M << " K=" << K << " N=" << N << " G=" << G);
+    HostRng rng(M * 1000 + K);
+    std::vector<float> x = rng.uniform_vector(M * G * K, -2.0, 3.0),
+                       gain = rng.uniform_vector(G * K, 0.5, 1.5), beta = rng.uniform_vector(G * K),
+                       w = rng.uniform_vector(G * N * K), bias = rng.uniform_vector(G * N),
+                       res = rng.uniform_vector(M * G * N);
+    const float eps = 1e-6f;
+    Tensor xt = Tensor::from_host(d, {M, G * K}, x), gt = Tensor::from_host(d, {G, K}, gain),
+           bt = Tensor::from_host(d, {G, K}, beta), wt = Tensor::from_host(d, {G, N, K}, w),
+           biast = Tensor::from_host(d, {G, N}, bias), rt = Tensor::from_host(d, {M, G * N}, res);
+    GemmSpec s;  // group g: x[:, g] [M, K] times w[g]^T into y[:, g]
+    s.m = M, s.n = N, s.k = K, s.trans_b = true, s.batch_outer = G, s.beta = 1.0f;
+    s.a = {G * K, K, 0};
+    s.b = {K, N * K, 0};
+    s.c = s.r = {G * N, N, 0};
+    s.bias = {0, N, 0};
+    REQUIRE(gemm_fuses_layer_norm(s));
+    const GemmLayerNorm ln{gt, bt, K, 0, eps};
+    Tensor fused = Tensor::zeros(d, {M, G * N});
+    const uint64_t launches = d.counters().launches;
+    gemm_strided(s, xt, wt, fused, biast, rt, &ln);
+    CHECK(d.counters().launches - launches == 1);
+
+    Tensor xn = Tensor::zeros(d, {M, G * K}), mean = Tensor::zeros(d, {M * G}),
+           rstd = Tensor::zeros(d, {M * G});
+    layer_norm_grouped(xt.view({M * G, K}), gt, bt, eps, xn.view({M * G, K}), mean, rstd, Tensor());
+    Tensor separate = Tensor::zeros(d, {M, G * N});
+    gemm_strided(s, xn, wt, separate, biast, rt);
+    const std::vector<float> got = fused.to_host();
+    CHECK(got == separate.to_host());
+
+    std::vector<double> want(M * G * N);
+    for (size_t m = 0; m < M; ++m)
+      for (size_t g = 0; g < G; ++g) {
+        const float* row = &x[m * G * K + g * K];
+        double mu = 0, var = 0;
+        for (size_t k = 0; k < K; ++k) mu += row[k];
+        mu /= K;
+        for (size_t k = 0; k < K; ++k) var += (row[k] - mu) * (row[k] - mu);
+        const double rs = 1.0 / std::sqrt(var / K + eps);
+        for (size_t n = 0; n < N; ++n) {
+          double sum = 0;
+          for (size_t k = 0; k < K; ++k)
+            sum += ((row[k] - mu) * rs * gain[g * K + k] + beta[g * K + k]) * w[(g * N + n) * K + k];
+          want[m * G * N + g * N + n] = sum + bias[g * N + n] + res[m * G * N + g * N + n];
+        }
+      }
+    const CloseReport r = require_close(got, want, 1e-4, 1e-4, "fused");
+    INFO(r.message);
+    CHECK(r.ok);
+  }
+}
+
+TEST_CASE("gemm refuses a fused layer norm it cannot run and says why", "[gemm]") {
+  Device& d = test::test_device();
+  const size_t K = 32, N = 8;
+  Tensor w = filled(d, {N, 2000}, 3), gain = filled(d, {2000}, 4), bias = filled(d, {2000}, 5);
+  auto run = [&](size_t M, size_t k, bool trans_a, const Tensor& g) {
+    GemmSpec s;
+    s.m = M, s.n = N, s.k = k, s.trans_b = true, s.trans_a = trans_a;
+    s.a = {trans_a ? M : k, 0, 0}, s.b = {k, 0, 0}, s.c = {N, 0, 0};
+    Tensor x = filled(d, trans_a ? Shape{k, M} : Shape{M, k}, 6), c = Tensor::zeros(d, {M, N});
+    const GemmLayerNorm ln{g, bias, 0, 0, 1e-6f};
+    gemm_strided(s, x, w, c, Tensor(), Tensor(), &ln);
+  };
+  require_shape_error([&] { run(17, K, false, gain); }, {"fused layer norm", "M=17"});
+  require_shape_error([&] { run(16, K, true, gain); }, {"fused layer norm", "trans_a"});
+  require_shape_error([&] { run(4, 1025, false, gain); }, {"fused layer norm", "K=1025"});
+  require_shape_error([&] { run(4, K, false, filled(d, {K - 1}, 7)); }, {"layer norm gain"});
 }

@@ -141,7 +141,7 @@ TEST_CASE("linear_into_cache writes x w^T + b into the cache rows from pos, noth
   auto x = rng.uniform_vector(B * T * In), w = rng.uniform_vector(Out * In), b = rng.uniform_vector(Out);
   auto before = rng.uniform_vector(B * L * Out);
   Tensor cache = Tensor::from_host(d, {B, L, Out}, before);
-  linear_into_cache(Tensor::from_host(d, {B, T, In}, x), Tensor::from_host(d, {Out, In}, w),
+  linear_into_cache(Var::constant(Tensor::from_host(d, {B, T, In}, x)), Tensor::from_host(d, {Out, In}, w),
                     Tensor::from_host(d, {Out}, b), cache, pos);
   const auto y = host_linear(to_double(x), to_double(w), nullptr, B * T, In, Out);
   std::vector<double> want(before.begin(), before.end());
@@ -151,8 +151,8 @@ TEST_CASE("linear_into_cache writes x w^T + b into the cache rows from pos, noth
   CloseReport rep = require_close(cache.to_host(), want, 1e-5, 1e-6, "cache");
   INFO(rep.message);
   CHECK(rep.ok);
-  CHECK_THROWS_AS(linear_into_cache(Tensor::from_host(d, {B, T, In}, x), Tensor::from_host(d, {Out, In}, w),
-                                    Tensor(), cache, L - T + 1),
+  CHECK_THROWS_AS(linear_into_cache(Var::constant(Tensor::from_host(d, {B, T, In}, x)),
+                                    Tensor::from_host(d, {Out, In}, w), Tensor(), cache, L - T + 1),
                   ShapeError);
 }
 
@@ -192,4 +192,40 @@ TEST_CASE("linear: shapes are checked", "[linear]") {
   CHECK_THROWS_AS(linear(tape, x, w2, &b), ShapeError);
   Var w3 = Var::constant(Tensor::zeros(d, {15}));
   CHECK_THROWS_AS(linear(tape, x, w3), ShapeError);
+}
+
+// A pre-norm sublayer's input (core/ag_layer_norm.hpp): left to the products only where
+// nothing records and the rows are few; then each product normalises in its own launch and
+// gives the bits of layer_norm then linear.
+TEST_CASE("pre_norm defers to the products only when nothing records and the rows are few", "[linear]") {
+  Device& d = test_device();
+  const size_t In = 40, Out = 24;
+  HostRng rng(12);
+  Var gain = Var::with_grad(Tensor::from_host(d, {In}, rng.uniform_vector(In, 0.5, 1.5)));
+  Var beta = Var::with_grad(Tensor::from_host(d, {In}, rng.uniform_vector(In)));
+  Var w = Var::with_grad(Tensor::from_host(d, {Out, In}, rng.uniform_vector(Out * In)));
+  Var b = Var::with_grad(Tensor::from_host(d, {Out}, rng.uniform_vector(Out)));
+  auto x_of = [&](size_t B, size_t T) {
+    return Var::constant(Tensor::from_host(d, {B, T, In}, rng.uniform_vector(B * T * In, -2.0, 3.0)));
+  };
+  Tape recording(d);
+  CHECK_FALSE(pre_norm(recording, x_of(2, 3), gain, beta).norm);
+  Tape tape(d);
+  tape.set_recording(false);
+  CHECK_FALSE(pre_norm(tape, x_of(17, 1), gain, beta).norm);  // above gemm_nt_rows's 16 rows
+  for (const size_t T : {size_t(1), size_t(8)}) {
+    const Var x = x_of(2, T);
+    const PreNormed deferred = pre_norm(tape, x, gain, beta);
+    REQUIRE(deferred.norm);
+    const uint64_t before = d.counters().launches;
+    const Var fused = linear(tape, deferred, w, &b);
+    CHECK(d.counters().launches - before == 1);
+    const Var separate = linear(tape, layer_norm(tape, x, gain, beta), w, &b);
+    CHECK(fused.value().to_host() == separate.value().to_host());
+    // Into a cache: rows pos.. of [2, 10, Out], the same bits.
+    Tensor c1 = Tensor::zeros(d, {2, 10, Out}), c2 = Tensor::zeros(d, {2, 10, Out});
+    linear_into_cache(deferred, w.value(), b.value(), c1, 1);
+    linear_into_cache(layer_norm(tape, x, gain, beta), w.value(), b.value(), c2, 1);
+    CHECK(c1.to_host() == c2.to_host());
+  }
 }

@@ -6,6 +6,7 @@
 #include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -83,8 +84,10 @@ TEST_CASE("cached decoding equals full-prefix recomputation for every pose head"
 }
 
 // Above 16 rows a step's Linears run the tiled GEMM on transposed weights; the decode's frozen
-// weights (core/gemm.hpp) transpose each weight once, so every step after the first launches as
-// many kernels as a step at 2 rows, and the frames still equal the full-prefix recomputation's.
+// weights (core/gemm.hpp) transpose each weight once, so no step after the first transposes,
+// and it launches as many kernels as a step at 2 rows but for the layer norms (at 2 rows each
+// pre-norm runs inside its GEMMs: core/ag_layer_norm.hpp, pre_norm). The frames still equal the
+// full-prefix recomputation's.
 TEST_CASE("cached decoding at 20 sentences transposes each weight once per decode", "[decode][moe]") {
   Device& d = test_device();
   auto root = ConfigNode::load_string(tiny_momp_yaml("blend"), "tiny.yaml");
@@ -107,9 +110,36 @@ TEST_CASE("cached decoding at 20 sentences transposes each weight once per decod
     std::unique_ptr<StepModel> cached = model.step_model(run);
     return greedy_decode(*cached, batch_of(B, T), GreedyOptions{}).loop.launches;
   };
+  // Launches by profile name of decoding steps 4 to 6 (6 steps less 3).
+  auto later_steps = [&](size_t B) {
+    std::map<std::string, int64_t> launches;
+    for (const size_t T : {size_t(6), size_t(3)}) {
+      std::unique_ptr<StepModel> cached = model.step_model(run);
+      d.set_profiling(true);
+      greedy_decode(*cached, batch_of(B, T), GreedyOptions{});
+      d.set_profiling(false);
+      for (const ProfileEntry& e : d.take_profile())
+        launches[e.what] += T == 6 ? (int64_t)e.launches : -(int64_t)e.launches;
+    }
+    return launches;
+  };
+  auto all_but_layer_norms = [](const std::map<std::string, int64_t>& launches) {
+    int64_t n = 0;
+    for (const auto& [what, count] : launches)
+      if (what != "layer_norm_forward") n += count;
+    return n;
+  };
   const uint64_t per_step_2 = loop_launches(2, 6) / 6;
   CHECK(loop_launches(2, 6) == 6 * per_step_2);
-  CHECK(loop_launches(20, 6) - loop_launches(20, 3) == 3 * per_step_2);
+  const auto at_20 = later_steps(20), at_2 = later_steps(2);
+  for (const auto& [what, count] : at_20) {
+    INFO(what);
+    CHECK((what.rfind("transpose", 0) != 0 || count == 0));
+  }
+  CHECK(all_but_layer_norms(at_20) == all_but_layer_norms(at_2));
+  const int64_t norms_2 = at_2.count("layer_norm_forward") ? at_2.at("layer_norm_forward") : 0;
+  REQUIRE(at_20.count("layer_norm_forward"));
+  CHECK(at_20.at("layer_norm_forward") > norms_2);  // above 16 rows the pre-norms run on their own
 
   const ModelBatch batch = batch_of(20, 5);
   std::unique_ptr<StepModel> cached = model.step_model(run);

@@ -214,8 +214,9 @@ TEST_CASE("grouped_linear_into_cache writes each group's x_g w_g^T + b_g into th
        b = rng.uniform_vector(G * out);
   auto before = rng.uniform_vector(B * L * G * out);
   Tensor cache = Tensor::from_host(d, {B, L, G * out}, before);
-  grouped_linear_into_cache(Tensor::from_host(d, {B, T, G * in}, x), Tensor::from_host(d, {G, out, in}, w),
-                            Tensor::from_host(d, {G, out}, b), cache, pos);
+  grouped_linear_into_cache(Var::constant(Tensor::from_host(d, {B, T, G * in}, x)),
+                            Tensor::from_host(d, {G, out, in}, w), Tensor::from_host(d, {G, out}, b), cache,
+                            pos);
   std::vector<double> want(before.begin(), before.end());
   for (size_t s = 0; s < B; ++s)
     for (size_t t = 0; t < T; ++t)
@@ -989,4 +990,31 @@ TEST_CASE("joint step: balance and variance reach the gating network only, the r
   auto [main_g, gating_g] = grads(0.0f, 1.0f);
   main.set_requires_grad(true);
   CHECK(gating_g == gating_gate);
+}
+
+// The grouped pre-norm (each group its own gain and bias) left to the grouped products in a
+// decoding step: the bits of grouped_layer_norm then grouped_linear, and only a grouped product
+// takes it.
+TEST_CASE("grouped_pre_norm in the grouped products equals grouped_layer_norm then the product", "[moe]") {
+  Device& d = test_device();
+  const size_t G = 3, in = 24, out = 10, B = 2;
+  HostRng rng(17);
+  Var gain = Var::constant(Tensor::from_host(d, {G, in}, rng.uniform_vector(G * in, 0.5, 1.5)));
+  Var beta = Var::constant(Tensor::from_host(d, {G, in}, rng.uniform_vector(G * in)));
+  Var w = Var::constant(Tensor::from_host(d, {G, out, in}, rng.uniform_vector(G * out * in)));
+  Var b = Var::constant(Tensor::from_host(d, {G, out}, rng.uniform_vector(G * out)));
+  Var x = Var::constant(Tensor::from_host(d, {B, 1, G * in}, rng.uniform_vector(B * G * in, -2.0, 3.0)));
+  Tape tape(d);
+  tape.set_recording(false);
+  const PreNormed deferred = grouped_pre_norm(tape, x, gain, beta);
+  REQUIRE(deferred.norm);
+  const Var xn = grouped_layer_norm(tape, x, gain, beta);
+  CHECK(grouped_linear(tape, deferred, w, &b, false).value().to_host() ==
+        grouped_linear(tape, xn, w, &b, false).value().to_host());
+  Tensor c1 = Tensor::zeros(d, {B, 5, G * out}), c2 = Tensor::zeros(d, {B, 5, G * out});
+  grouped_linear_into_cache(deferred, w.value(), b.value(), c1, 2);
+  grouped_linear_into_cache(xn, w.value(), b.value(), c2, 2);
+  CHECK(c1.to_host() == c2.to_host());
+  CHECK_THROWS_AS(linear(tape, deferred, Var::constant(Tensor::zeros(d, {out, G * in}))), ShapeError);
+  CHECK_THROWS_AS(grouped_linear(tape, deferred, w, &b, true), ShapeError);  // a shared input
 }
