@@ -67,7 +67,7 @@ void gemm_batched(const Tensor& a, const Tensor& b, const Tensor& c, bool trans_
 struct GemmLayerNorm {
   Tensor gain, bias;
   size_t stride_outer = 0, stride_inner = 0;
-  float eps = 1e-5f;
+  float eps = 0.0f;  ///< the layer norm's own (kLayerNormEps for the model's)
 };
 
 /// Whether `spec` takes a GemmLayerNorm: op(A) = A, op(B) = B^T, few rows (the decoding step's
