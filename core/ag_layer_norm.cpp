@@ -33,7 +33,7 @@ PreNormed pre_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, f
   check_shape("pre_norm", "gain", gain.value(), {cols});
   check_shape("pre_norm", "bias", bias.value(), {cols});
   MOMP_REQUIRE(eps >= 0, ShapeError, "pre_norm: eps " << eps << " is negative");
-  return PreNormed(x, GemmLayerNorm{gain.value(), bias.value(), 0, 0, eps}, 1);
+  return PreNormed(x, GemmLayerNorm{gain.value(), bias.value(), 0, 0, eps});
 }
 
 }  // namespace momp

@@ -19,11 +19,11 @@ Var layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float
 /// fewer per sublayer of a decoding step. A Var converts to the first form.
 struct PreNormed {
   PreNormed(const Var& normalised) : x(normalised) {}  // NOLINT(google-explicit-constructor)
-  PreNormed(const Var& raw, const GemmLayerNorm& fused, size_t norm_groups)
-      : x(raw), norm(fused), groups(norm_groups) {}
+  PreNormed(const Var& raw, const GemmLayerNorm& fused) : x(raw), norm(fused) {}
   Var x;
   std::optional<GemmLayerNorm> norm;
-  size_t groups = 1;  ///< the norm's groups: gain [groups, C] over x [..., groups * C]
+  /// The deferred norm's groups: its gain is [C] (1) or [groups, C] over x [..., groups * C].
+  size_t groups() const { return norm && norm->gain.rank() == 2 ? norm->gain.dim(0) : 1; }
 };
 
 /// Whether a pre-norm of `rows` rows of `cols` may be left to the products: nothing records

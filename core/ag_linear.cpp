@@ -23,8 +23,8 @@ Tensor linear_epilogue_backward(const Var& out, const Var& residual, bool relu, 
 void linear_into_cache(const PreNormed& input, const Tensor& w, const Tensor& bias, const Tensor& cache,
                        size_t pos) {
   const Tensor& x = input.x.value();
-  MOMP_REQUIRE(input.groups == 1, ShapeError,
-               "linear_into_cache: a pre-norm of " << input.groups << " groups needs a grouped product");
+  MOMP_REQUIRE(input.groups() == 1, ShapeError,
+               "linear_into_cache: a pre-norm of " << input.groups() << " groups needs a grouped product");
   MOMP_REQUIRE(w.rank() == 2 && x.rank() == 3 && cache.rank() == 3 && x.dim(2) == w.dim(1) &&
                    cache.dim(2) == w.dim(0) && cache.dim(0) == x.dim(0) && pos + x.dim(1) <= cache.dim(1),
                ShapeError,
@@ -48,8 +48,8 @@ void linear_into_cache(const PreNormed& input, const Tensor& w, const Tensor& bi
 Var linear(Tape& tape, const PreNormed& input, const Var& w, const Var* bias,
            const LinearEpilogue& epilogue) {
   const Var& x = input.x;
-  MOMP_REQUIRE(input.groups == 1, ShapeError,
-               "linear: a pre-norm of " << input.groups << " groups needs grouped_linear");
+  MOMP_REQUIRE(input.groups() == 1, ShapeError,
+               "linear: a pre-norm of " << input.groups() << " groups needs grouped_linear");
   MOMP_REQUIRE(
       w.defined() && w.value().rank() == 2, ShapeError,
       "linear: w has shape " << (w.defined() ? shape_str(w.shape()) : "[]") << ", expected [out, in]");

@@ -27,8 +27,8 @@ namespace {
 const GemmLayerNorm* group_norm(const PreNormed& x, size_t G, size_t C, bool shared_input, const char* op,
                                 GemmLayerNorm& out) {
   if (!x.norm) return nullptr;
-  MOMP_REQUIRE(!shared_input && x.groups == G, ShapeError,
-               op << ": a pre-norm of " << x.groups << " groups for " << G << " groups"
+  MOMP_REQUIRE(!shared_input && x.groups() == G, ShapeError,
+               op << ": a pre-norm of " << x.groups() << " groups for " << G << " groups"
                   << (shared_input ? " with a shared input" : ""));
   out = *x.norm;
   out.stride_outer = C, out.stride_inner = 0;
@@ -219,7 +219,7 @@ PreNormed grouped_pre_norm(Tape& tape, const Var& x, const Var& gain, const Var&
                "grouped_pre_norm: x has shape " << shape_str(x.shape()) << ", expected [..., " << G * C
                                                 << "] for gain " << shape_str(gain.shape()));
   MOMP_REQUIRE(eps >= 0, ShapeError, "grouped_pre_norm: eps " << eps << " is negative");
-  return PreNormed(x, GemmLayerNorm{gain.value(), bias.value(), 0, 0, eps}, G);
+  return PreNormed(x, GemmLayerNorm{gain.value(), bias.value(), 0, 0, eps});
 }
 
 namespace {

@@ -18,6 +18,9 @@ constexpr size_t kNtRowsMax = 16, kNtRowBlock = 8;
 // gemm_nt_rows's LN_KMAX: a fused layer norm's rows live in SR * 1024 floats of local memory.
 constexpr size_t kLayerNormMaxK = 1024;
 
+// The GEMMs gemm_nt_rows runs: few rows times B^T.
+bool nt_rows(const GemmSpec& s) { return s.trans_b && !s.trans_a && s.m <= kNtRowsMax; }
+
 size_t round_up_pow2(size_t n) {
   size_t p = 1;
   while (p < n) p *= 2;
@@ -114,9 +117,7 @@ void check_fits(const char* what, const Tensor& t, size_t rows, size_t cols, con
 size_t gemm_nt_rows_max() { return kNtRowsMax; }
 size_t gemm_layer_norm_max_k() { return kLayerNormMaxK; }
 
-bool gemm_fuses_layer_norm(const GemmSpec& s) {
-  return s.trans_b && !s.trans_a && s.m <= kNtRowsMax && s.k > 0 && s.k <= kLayerNormMaxK;
-}
+bool gemm_fuses_layer_norm(const GemmSpec& s) { return nt_rows(s) && s.k > 0 && s.k <= kLayerNormMaxK; }
 
 void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Tensor& c, const Tensor& bias,
                   const Tensor& residual, const GemmLayerNorm* ln) {
@@ -168,7 +169,7 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   };
 
   // Few rows times B^T (a decoding step's Linear layers): dot products along k, no transpose.
-  if (s.trans_b && !s.trans_a && s.m <= kNtRowsMax) {
+  if (nt_rows(s)) {
     label(ln ? "gemm_nt_rows+layer_norm" : "gemm_nt_rows");
     const Tensor& ln_gain = ln ? ln->gain : c;  // any valid buffer when there is no layer norm
     const Tensor& ln_bias = ln ? ln->bias : c;

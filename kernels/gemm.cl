@@ -23,6 +23,8 @@
 // A GPU wants a different shape: float4 vectors, 16x16 work-groups and A/B tiles in __local
 // memory (coalesced loads); none of that helps PoCL, which is why it is not here.
 #include "common.h"
+#include "vec.h"  // VW 8: layer_norm_stats as layer_norm_forward runs it
+#include "layer_norm.h"
 
 #ifndef MR
 #define MR 8
@@ -261,38 +263,24 @@ __kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float
   const uint rows = min((uint)SR, M - m0);
 #if LN
   // The block's rows, normalised once per work-group into local memory (every item of a group
-  // has the same rows: the group spans columns only) with mean and rstd exactly as
-  // layer_norm_forward computes them (float8 sums in its tree order, then the tail; biased
-  // variance): each normalised element, and so the product, has the bits a separate layer norm
-  // launch would have given.
+  // has the same rows: the group spans columns only) with layer_norm_forward's statistics and
+  // formula (kernels/layer_norm.h): each normalised element, and so the product, has the bits a
+  // separate layer norm launch would have given.
   __local float xn[SR * LN_KMAX];
   if (get_local_id(0) == 0) {
     __global const float* lg = AT(ln_gain) + zo * ln_so + zi * ln_si;
     __global const float* lb = AT(ln_bias) + zo * ln_so + zi * ln_si;
-    const uint k8 = K / 8 * 8;
+    const uint kv = K / VW * VW;
     for (uint r = 0; r < rows; ++r) {
       __global const float* xr = A + (ulong)r * lda;
-      float8 sv = (float8)(0.0f);
-      float st = 0.0f;
-      for (uint k = 0; k < k8; k += 8) sv += vload8(0, xr + k);
-      for (uint k = k8; k < K; ++k) st += xr[k];
-      float4 s4 = sv.lo + sv.hi;
-      const float m = ((s4.x + s4.y) + (s4.z + s4.w) + st) / (float)K;
-      sv = (float8)(0.0f);
-      st = 0.0f;
-      for (uint k = 0; k < k8; k += 8) {
-        const float8 d = vload8(0, xr + k) - m;
-        sv += d * d;
-      }
-      for (uint k = k8; k < K; ++k) st += (xr[k] - m) * (xr[k] - m);
-      s4 = sv.lo + sv.hi;
-      const float rs = 1.0f / sqrt(((s4.x + s4.y) + (s4.z + s4.w) + st) / (float)K + ln_eps);
+      const float2 stats = layer_norm_stats(xr, K, ln_eps);
+      const float m = stats.x, rs = stats.y;
       __local float* out = xn + r * K;
-      for (uint k = 0; k < k8; k += 8) {
-        const float8 h = (vload8(0, xr + k) - m) * rs;
-        vstore8(h * vload8(0, lg + k) + vload8(0, lb + k), 0, out + k);
+      for (uint k = 0; k < kv; k += VW) {
+        const floatV h = (vloadV(0, xr + k) - m) * rs;
+        vstoreV(h * vloadV(0, lg + k) + vloadV(0, lb + k), 0, out + k);
       }
-      for (uint k = k8; k < K; ++k) out[k] = (xr[k] - m) * rs * lg[k] + lb[k];
+      for (uint k = kv; k < K; ++k) out[k] = (xr[k] - m) * rs * lg[k] + lb[k];
     }
   }
   barrier(CLK_LOCAL_MEM_FENCE);

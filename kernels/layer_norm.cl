@@ -9,6 +9,7 @@
 // (row kernels) and 8 x 8 (column partials).
 #include "common.h"
 #include "vec.h"
+#include "layer_norm.h"
 
 // Row r uses gain and bias row r % groups: groups = 1 is the plain layer norm; groups = G
 // normalises [rows / G, G, C] per group with each group's own gain and bias (the mixture's
@@ -25,20 +26,9 @@ __kernel void layer_norm_forward(const uint rows, const uint cols, const uint gr
   __global float* hr = AT(xhat) + (ulong)r * cols;
   __global const float* g = AT(gain) + (ulong)(r % groups) * cols;
   __global const float* b = AT(bias) + (ulong)(r % groups) * cols;
+  const float2 stats = layer_norm_stats(xr, cols, eps);
+  const float m = stats.x, rs = stats.y;
   const uint nv = cols / VW * VW;
-  floatV sv = (floatV)(0.0f);
-  float st = 0.0f;
-  for (uint c = 0; c < nv; c += VW) sv += vloadV(0, xr + c);
-  for (uint c = nv; c < cols; ++c) st += xr[c];
-  const float m = (hsumV(sv) + st) / (float)cols;
-  sv = (floatV)(0.0f);
-  st = 0.0f;
-  for (uint c = 0; c < nv; c += VW) {
-    const floatV d = vloadV(0, xr + c) - m;
-    sv += d * d;
-  }
-  for (uint c = nv; c < cols; ++c) st += (xr[c] - m) * (xr[c] - m);
-  const float rs = 1.0f / sqrt((hsumV(sv) + st) / (float)cols + eps);
   for (uint c = 0; c < nv; c += VW) {
     const floatV h = (vloadV(0, xr + c) - m) * rs;
     vstoreV(h * vloadV(0, g + c) + vloadV(0, b + c), 0, yr + c);
