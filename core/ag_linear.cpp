@@ -20,29 +20,46 @@ Tensor linear_epilogue_backward(const Var& out, const Var& residual, bool relu, 
   return dz;
 }
 
-void linear_into_cache(const PreNormed& input, const Tensor& w, const Tensor& bias, const Tensor& cache,
-                       size_t pos) {
+KeyValue key_value_caches(Device& device, const Shape& shape) {
+  const size_t n = shape_numel(shape);
+  const Tensor slab = Tensor::zeros(device, {2 * n});
+  return {Tensor(slab.storage(), slab.offset(), shape, DType::f32),
+          Tensor(slab.storage(), slab.offset() + n, shape, DType::f32)};
+}
+
+void linear_into_caches(const PreNormed& input, const KeyValue& w, const KeyValue& bias,
+                        const KeyValue& cache, size_t pos) {
   const Tensor& x = input.x.value();
   MOMP_REQUIRE(input.groups() == 1, ShapeError,
-               "linear_into_cache: a pre-norm of " << input.groups() << " groups needs a grouped product");
-  MOMP_REQUIRE(w.rank() == 2 && x.rank() == 3 && cache.rank() == 3 && x.dim(2) == w.dim(1) &&
-                   cache.dim(2) == w.dim(0) && cache.dim(0) == x.dim(0) && pos + x.dim(1) <= cache.dim(1),
-               ShapeError,
-               "linear_into_cache: x " << shape_str(x.shape()) << " w " << shape_str(w.shape())
-                                       << " into rows " << pos << ".. of cache " << shape_str(cache.shape()));
-  const size_t B = x.dim(0), T = x.dim(1), in_f = w.dim(1), out_f = w.dim(0), L = cache.dim(1);
-  GemmSpec s;  // batch b: x[b] [T, in] times w^T into cache[b, pos..]
-  s.m = T, s.n = out_f, s.k = in_f, s.trans_b = true, s.batch_outer = B;
-  s.a = {in_f, T * in_f, 0};
-  s.b = {in_f, 0, 0};
-  s.c = {out_f, L * out_f, 0};
-  if (T == 1) {  // a decoding step: one matrix of B rows, L cache rows apart (not B one-row ones)
-    s.m = B, s.batch_outer = 1;
-    s.a = {in_f, 0, 0};
-    s.c = {L * out_f, 0, 0};
+               "linear_into_caches: a pre-norm of " << input.groups() << " groups needs a grouped product");
+  MOMP_REQUIRE(
+      w.k.rank() == 2 && x.rank() == 3 && cache.k.rank() == 3 && x.dim(2) == w.k.dim(1) &&
+          cache.k.dim(2) == w.k.dim(0) && cache.k.dim(0) == x.dim(0) && pos + x.dim(1) <= cache.k.dim(1),
+      ShapeError,
+      "linear_into_caches: x " << shape_str(x.shape()) << " w " << shape_str(w.k.shape()) << " into rows "
+                               << pos << ".. of caches " << shape_str(cache.k.shape()));
+  const size_t B = x.dim(0), T = x.dim(1), in_f = w.k.dim(1), out_f = w.k.dim(0), L = cache.k.dim(1);
+  MOMP_REQUIRE(bias.k.defined() == bias.v.defined(), ShapeError,
+               "linear_into_caches: give both biases or neither");
+  const GemmPair wp = gemm_pair(w.k, w.v, 0, "linear_into_caches: weights");
+  const GemmPair cp = gemm_pair(cache.k, cache.v, pos * out_f, "linear_into_caches: caches");
+  GemmPair bp;
+  if (bias.k.defined()) {
+    check_shape("linear_into_caches", "bias", bias.k, {out_f});
+    bp = gemm_pair(bias.k, bias.v, 0, "linear_into_caches: biases");
   }
-  const Tensor rows(cache.storage(), cache.offset() + pos * out_f, {cache.numel() - pos * out_f}, DType::f32);
-  gemm_strided(s, x, w, rows, bias, Tensor(), input.norm ? &*input.norm : nullptr);
+  GemmSpec s;  // pair p (keys, values), sentence b: x[b] [T, in] times w_p^T into cache_p[b, pos..]
+  s.m = T, s.n = out_f, s.k = in_f, s.trans_b = true, s.batch_outer = 2, s.batch_inner = B;
+  s.a = {in_f, 0, T * in_f};
+  s.b = {in_f, wp.stride, 0};
+  s.c = {out_f, cp.stride, L * out_f};
+  s.bias = {0, bp.stride, 0};
+  if (T == 1) {  // a decoding step: one matrix of B rows, L cache rows apart (not B one-row ones)
+    s.m = B, s.batch_inner = 1;
+    s.a.stride_inner = 0;
+    s.c = {L * out_f, cp.stride, 0};
+  }
+  gemm_strided(s, x, wp.span, cp.span, bp.span, Tensor(), input.norm ? &*input.norm : nullptr);
 }
 
 Var linear(Tape& tape, const PreNormed& input, const Var& w, const Var* bias,

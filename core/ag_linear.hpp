@@ -23,12 +23,24 @@ struct LinearEpilogue {
 Var linear(Tape& tape, const PreNormed& x, const Var& w, const Var* bias = nullptr,
            const LinearEpilogue& epilogue = {});
 
-/// Inference (no gradient): x [B, T, in] w^T (+ bias) written straight into rows pos .. pos+T-1
-/// of cache [B, L, out] (a decoding step's keys or values): one GEMM batched over B whose C rows
-/// are the cache's, instead of a GEMM and a copy. The other rows are left as they are. A
-/// deferred pre-norm runs in the GEMM's launch.
-void linear_into_cache(const PreNormed& x, const Tensor& w, const Tensor& bias, const Tensor& cache,
-                       size_t pos);
+/// An attention layer's key and value tensors of one kind: weights, biases or caches.
+struct KeyValue {
+  Tensor k, v;
+};
+
+/// Zeroed key and value caches of `shape` each, allocated as one slab (v right after k), as
+/// linear_into_caches and grouped_linear_into_caches need them.
+KeyValue key_value_caches(Device& device, const Shape& shape);
+
+/// Inference (no gradient): a decoding step's keys and values. x [B, T, in] through the key and
+/// the value projections (w.k, w.v [out, in]; biases [out], or both undefined), written straight
+/// into rows pos .. pos+T-1 of the caches [B, L, out]: one GEMM batched over the pair and the
+/// sentences whose C rows are the caches' (no copy, one launch for both). Weights, biases and
+/// caches must each be a pair in one buffer, the value after the key (core/gemm.hpp,
+/// gemm_pair): a layer declares its parameters in that order and allocates its caches with
+/// key_value_caches. Other rows are left as they are. A deferred pre-norm runs in the launch.
+void linear_into_caches(const PreNormed& x, const KeyValue& w, const KeyValue& bias, const KeyValue& cache,
+                        size_t pos);
 
 /// For the backward of an op with a LinearEpilogue (this one and grouped_linear): the gradient
 /// at the GEMM's output as [rows, cols] (out's gradient masked by out > 0 under the ReLU, where

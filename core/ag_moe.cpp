@@ -124,37 +124,52 @@ Var grouped_linear(Tape& tape, const PreNormed& input, const Var& w, const Var* 
   return out;
 }
 
-void grouped_linear_into_cache(const PreNormed& input, const Tensor& w, const Tensor& bias,
-                               const Tensor& cache, size_t pos) {
+void grouped_linear_into_caches(const PreNormed& input, const KeyValue& w, const KeyValue& bias,
+                                const KeyValue& cache, size_t pos) {
   const Tensor& x = input.x.value();
-  MOMP_REQUIRE(w.rank() == 3 && x.rank() == 3 && cache.rank() == 3, ShapeError,
-               "grouped_linear_into_cache: x " << shape_str(x.shape()) << ", w " << shape_str(w.shape())
-                                               << ", cache " << shape_str(cache.shape()));
-  const size_t G = w.dim(0), out_f = w.dim(1), in_f = w.dim(2);
-  const size_t B = x.dim(0), T = x.dim(1), L = cache.dim(1);
-  MOMP_REQUIRE(
-      x.dim(2) == G * in_f && cache.dim(2) == G * out_f && cache.dim(0) == B && pos + T <= L, ShapeError,
-      "grouped_linear_into_cache: x " << shape_str(x.shape()) << " w " << shape_str(w.shape())
-                                      << " into rows " << pos << ".. of cache " << shape_str(cache.shape()));
-  check_shape("grouped_linear_into_cache", "bias", bias, {G, out_f});
-  GemmSpec s;  // batch (g, b): x[b, :, g] [T, in] times w_g^T into cache[b, pos.., g]
-  s.m = T, s.n = out_f, s.k = in_f, s.trans_b = true, s.batch_outer = G, s.batch_inner = B;
+  MOMP_REQUIRE(w.k.rank() == 3 && x.rank() == 3 && cache.k.rank() == 3, ShapeError,
+               "grouped_linear_into_caches: x " << shape_str(x.shape()) << ", w " << shape_str(w.k.shape())
+                                                << ", caches " << shape_str(cache.k.shape()));
+  const size_t G = w.k.dim(0), out_f = w.k.dim(1), in_f = w.k.dim(2);
+  const size_t B = x.dim(0), T = x.dim(1), L = cache.k.dim(1);
+  MOMP_REQUIRE(x.dim(2) == G * in_f && cache.k.dim(2) == G * out_f && cache.k.dim(0) == B && pos + T <= L,
+               ShapeError,
+               "grouped_linear_into_caches: x " << shape_str(x.shape()) << " w " << shape_str(w.k.shape())
+                                                << " into rows " << pos << ".. of caches "
+                                                << shape_str(cache.k.shape()));
+  check_shape("grouped_linear_into_caches", "bias", bias.k, {G, out_f});
+  const size_t start = pos * G * out_f;
+  const GemmPair wp = gemm_pair(w.k, w.v, 0, "grouped_linear_into_caches: weights");
+  const GemmPair bp = gemm_pair(bias.k, bias.v, 0, "grouped_linear_into_caches: biases");
+  const GemmPair cp = gemm_pair(cache.k, cache.v, start, "grouped_linear_into_caches: caches");
+  GemmLayerNorm norm;
+  const GemmLayerNorm* fused = group_norm(input, G, in_f, false, "grouped_linear_into_caches", norm);
+  GemmSpec s;
+  s.n = out_f, s.k = in_f, s.trans_b = true, s.batch_outer = G;
+  if (T == 1) {
+    // Batch (g, p): the B sentences are the rows of one matrix (cache rows L apart), not B
+    // one-row matrices (PoCL pays per work-group: 20% of a batch-32 step); p picks the key or
+    // the value projection. The layer norm's gain is per group, the same for both.
+    s.m = B, s.batch_inner = 2;
+    s.a = {G * in_f, in_f, 0};
+    s.b = {in_f, out_f * in_f, wp.stride};
+    s.c = {L * G * out_f, out_f, cp.stride};
+    s.bias = {0, out_f, bp.stride};
+    gemm_strided(s, x, wp.span, cp.span, bp.span, Tensor(), fused);
+    return;
+  }
+  // Batch (g, b): x[b, :, g] [T, in] times w_g^T into cache[b, pos.., g], once per projection.
+  s.m = T, s.batch_inner = B;
   s.a = {G * in_f, in_f, T * G * in_f};
   s.b = {in_f, out_f * in_f, 0};
   s.c = {G * out_f, out_f, L * G * out_f};
   s.bias = {0, out_f, 0};
-  if (T == 1) {
-    // A decoding step: the B sentences are the rows of one matrix per group (cache rows L apart),
-    // not B one-row matrices (PoCL pays per work-group: 20% of a batch-32 step).
-    s.m = B, s.batch_inner = 1;
-    s.a.stride_inner = s.c.stride_inner = 0;
-    s.c.ld = L * G * out_f;
+  for (const size_t p : {size_t(0), size_t(1)}) {
+    const Tensor& c = p ? cache.v : cache.k;
+    gemm_strided(s, x, p ? w.v : w.k,
+                 Tensor(c.storage(), c.offset() + start, {c.numel() - start}, DType::f32),
+                 p ? bias.v : bias.k, Tensor(), fused);
   }
-  const size_t start = pos * G * out_f;
-  GemmLayerNorm norm;
-  const GemmLayerNorm* fused = group_norm(input, G, in_f, false, "grouped_linear_into_cache", norm);
-  gemm_strided(s, x, w, Tensor(cache.storage(), cache.offset() + start, {cache.numel() - start}, DType::f32),
-               bias, Tensor(), fused);
 }
 
 Var grouped_layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float eps) {

@@ -23,12 +23,14 @@ namespace momp {
 Var grouped_linear(Tape& tape, const PreNormed& x, const Var& w, const Var* bias, bool shared_input,
                    const LinearEpilogue& epilogue = {});
 
-/// Inference (no gradient): grouped_linear of x [B, T, G * in] written straight into rows
-/// pos .. pos+T-1 of cache [B, L, G * out] (a decoding step's keys or values): one GEMM batched
-/// over groups and sentences whose C rows are the cache's, instead of a GEMM and a copy. A
-/// deferred grouped pre-norm runs in the GEMM's launch.
-void grouped_linear_into_cache(const PreNormed& x, const Tensor& w, const Tensor& bias, const Tensor& cache,
-                               size_t pos);
+/// Inference (no gradient): a decoding step's keys and values, grouped: the key and the value
+/// grouped_linear of x [B, T, G * in] (w.k, w.v [G, out, in], biases [G, out]) written straight
+/// into rows pos .. pos+T-1 of the caches [B, L, G * out], no copy. At T = 1 (a decoding step)
+/// one GEMM batched over groups and the pair; at T > 1 one per projection (groups, sentences
+/// and the pair would be three batch levels). The pairs lie in one buffer each, as
+/// linear_into_caches requires. A deferred grouped pre-norm runs in the launches.
+void grouped_linear_into_caches(const PreNormed& x, const KeyValue& w, const KeyValue& bias,
+                                const KeyValue& cache, size_t pos);
 
 /// Layer norm of each group's C features (x [..., G * C]), then the group's own gain and bias
 /// (gain, bias [G, C]): the normalisation without affine (core/layer_norm.hpp with unit gain)

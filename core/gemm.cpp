@@ -244,6 +244,22 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
            (uint64_t)r_op.stride_outer, (uint64_t)r_op.stride_inner, (unsigned)s.relu);
 }
 
+GemmPair gemm_pair(const Tensor& first, const Tensor& second, size_t start, const std::string& name) {
+  MOMP_REQUIRE(
+      first.defined() && second.defined() && first.storage() == second.storage() &&
+          first.shape() == second.shape() && second.offset() >= first.offset() + first.numel() &&
+          start <= first.numel(),
+      ShapeError,
+      name << ": the pair must be two tensors of one shape in one buffer, the second after the first, got "
+           << (first.defined() ? shape_str(first.shape()) : "[]") << " and "
+           << (second.defined() ? shape_str(second.shape()) : "[]")
+           << (first.defined() && second.defined() && first.storage() != second.storage() ? " in two buffers"
+                                                                                          : ""));
+  const size_t end = second.offset() + second.numel();
+  return {Tensor(first.storage(), first.offset() + start, {end - first.offset() - start}, first.dtype()),
+          second.offset() - first.offset()};
+}
+
 FrozenWeights::FrozenWeights(Device& device, std::vector<std::shared_ptr<Storage>> storages)
     : device_(device), storages_(std::move(storages)) {
   MOMP_REQUIRE(device_.frozen_weights_ == nullptr, Error,

@@ -14,6 +14,7 @@
 #include <cstddef>
 #include <map>
 #include <memory>
+#include <string>
 #include <tuple>
 #include <vector>
 
@@ -85,6 +86,16 @@ size_t gemm_layer_norm_max_k();
 void gemm_strided(const GemmSpec& spec, const Tensor& a, const Tensor& b, const Tensor& c,
                   const Tensor& bias = Tensor(), const Tensor& residual = Tensor(),
                   const GemmLayerNorm* layer_norm = nullptr);
+
+/// Two same-shaped tensors in one buffer, `second` after `first` (a layer's key and value
+/// weights, declared one after the other; its key and value caches, allocated as one slab), as
+/// one operand of a GEMM batched over the pair: `stride` from first to second, `span` the view
+/// from first's element `start` through second's end. ShapeError naming `name` otherwise.
+struct GemmPair {
+  Tensor span;
+  size_t stride = 0;
+};
+GemmPair gemm_pair(const Tensor& first, const Tensor& second, size_t start, const std::string& name);
 
 /// A decode's weights held fixed: while one is alive on a device, a GEMM whose op(B) = B^T lies
 /// in one of `storages` (a model's parameter buffers) transposes that B once and reuses the copy

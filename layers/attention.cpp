@@ -41,8 +41,7 @@ Var MultiHeadAttention::forward(Tape& tape, const Var& query, const Var& key_val
 
 KVCache MultiHeadAttention::empty_cache(Device& device, size_t batch, size_t max_len) const {
   // Zeroed so no row ever holds pool garbage (the kernel reads only rows <= pos anyway).
-  return {Tensor::zeros(device, {batch, max_len, options_.dim}),
-          Tensor::zeros(device, {batch, max_len, options_.dim})};
+  return key_value_caches(device, {batch, max_len, options_.dim});
 }
 
 KVCache MultiHeadAttention::project(Tape& tape, const Var& key_value) {
@@ -58,9 +57,10 @@ Var MultiHeadAttention::forward_cached(Tape& tape, const PreNormed& x_new, const
                path() << ": positions " << pos << ".." << pos + tn << " exceed the cache of "
                       << shape_str(cache.k.shape()));
   Var q = q_->forward(tape, x_new, LinearEpilogue{});
-  // The new rows' keys and values go straight into their cache rows: one GEMM each, no copy.
-  k_->forward_into_cache(x_new, cache.k, pos);
-  v_->forward_into_cache(x_new, cache.v, pos);
+  // The new rows' keys and values go straight into their cache rows: one GEMM for both, no
+  // copy (k_ and v_ were declared one after the other, so their parameters are a pair).
+  linear_into_caches(x_new, {k_->weight().var.value(), v_->weight().var.value()},
+                     {k_->bias()->var.value(), v_->bias()->var.value()}, cache, pos);
   AttentionOptions masks;
   masks.causal = true;       // query row i (position pos+i) sees cache rows 0..pos+i;
   masks.query_offset = pos;  // rows beyond are never read

@@ -4,15 +4,15 @@
 // input for query and key/value.
 #pragma once
 #include "core/attention.hpp"
+#include "core/ag_linear.hpp"
 #include "layers/linear.hpp"
 
 namespace momp {
 
 /// Projected keys and values for cached (incremental) decoding, each [B, Tk, d] with heads
-/// interleaved as a Linear's output holds them (docs/decoding.md).
-struct KVCache {
-  Tensor k, v;
-};
+/// interleaved as a Linear's output holds them (docs/decoding.md). A self-attention cache is one
+/// slab (key_value_caches), so a step writes both in one launch.
+using KVCache = KeyValue;
 
 class MultiHeadAttention : public Layer {
  public:

@@ -91,12 +91,12 @@ Var GroupedEncoderLayer::forward(Tape& tape, const Var& x, const Tensor& lengths
   if (k_cache) {
     // Append this call's keys and values at positions offset.., then attend over the cache.
     // Cached keys and values are constants (decoding has no backward), so the new rows' keys
-    // and values go straight into the cache: one GEMM each, no copy.
+    // and values go straight into the cache: one GEMM for both at a step, no copy.
     const size_t T = x.shape()[1], max_len = k_cache->shape()[1];
     MOMP_REQUIRE(offset + T <= max_len, ShapeError,
                  path() << ": cache of " << max_len << " positions is full (" << offset + T << " needed)");
-    grouped_linear_into_cache(xn, wk_->var.value(), bk_->var.value(), *k_cache, offset);
-    grouped_linear_into_cache(xn, wv_->var.value(), bv_->var.value(), *v_cache, offset);
+    grouped_linear_into_caches(xn, {wk_->var.value(), wv_->var.value()}, {bk_->var.value(), bv_->var.value()},
+                               {*k_cache, *v_cache}, offset);
     masks.query_offset = offset;
     a = attention(tape, q, Var::constant(*k_cache), Var::constant(*v_cache), masks);
   } else {
@@ -135,8 +135,10 @@ std::unique_ptr<StepState> GroupedCausalNet::start(Device& device, size_t batch,
   auto c = std::make_unique<CausalNetState>();
   for (size_t i = 0; i < layers_.size(); ++i) {
     // Zero-filled: positions not yet written are hidden by the causal mask, never NaN.
-    c->k.push_back(Tensor::zeros(device, {batch, max_len, groups_ * o_.hidden_size}));
-    c->v.push_back(Tensor::zeros(device, {batch, max_len, groups_ * o_.hidden_size}));
+    // One slab per layer: a step writes its keys and values in one launch.
+    const KeyValue kv = key_value_caches(device, {batch, max_len, groups_ * o_.hidden_size});
+    c->k.push_back(kv.k);
+    c->v.push_back(kv.v);
   }
   return c;
 }

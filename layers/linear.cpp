@@ -32,8 +32,4 @@ Var Linear::forward(Tape& tape, const PreNormed& x, const LinearEpilogue& epilog
   return linear(tape, x, weight_->var, bias_ ? &bias_->var : nullptr, epilogue);
 }
 
-void Linear::forward_into_cache(const PreNormed& x, const Tensor& cache, size_t pos) const {
-  linear_into_cache(x, weight_->var.value(), bias_ ? bias_->var.value() : Tensor(), cache, pos);
-}
-
 }  // namespace momp

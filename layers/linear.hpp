@@ -20,10 +20,8 @@ class Linear : public SequenceLayer {
   /// forward with the GEMM's epilogue: relu(residual + x w^T + b), and a pre-norm input
   /// (core/ag_linear.hpp).
   Var forward(Tape& tape, const PreNormed& x, const LinearEpilogue& epilogue);
-  /// Inference: x [B, T, in] through the layer into rows pos.. of cache [B, L, out]
-  /// (core/ag_linear.hpp, linear_into_cache).
-  void forward_into_cache(const PreNormed& x, const Tensor& cache, size_t pos) const;
   const Param& weight() const { return *weight_; }
+  const Param* bias() const { return bias_; }  ///< nullptr without one
 
  private:
   Options options_;

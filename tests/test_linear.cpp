@@ -132,28 +132,59 @@ TEST_CASE("linear: the residual and ReLU epilogue match the host, dresidual incl
     }
 }
 
-// A decoding step's keys and values (linear_into_cache): rows pos.. of each sentence's cache get
-// x w^T + b, every other row keeps its value.
-TEST_CASE("linear_into_cache writes x w^T + b into the cache rows from pos, nothing else", "[linear]") {
+// A decoding step's keys and values (linear_into_caches): rows pos.. of each sentence's key and
+// value caches get x w_k^T + b_k and x w_v^T + b_v, every other row keeps its value; both in one
+// launch on gemm_nt_rows (at most 16 rows), through the transposed tiled kernel above that.
+TEST_CASE("linear_into_caches writes keys and values into the cache rows from pos in one launch",
+          "[linear]") {
   Device& d = test_device();
-  const size_t B = 2, T = 3, L = 7, In = 11, Out = 9, pos = 2;
-  HostRng rng(29);
-  auto x = rng.uniform_vector(B * T * In), w = rng.uniform_vector(Out * In), b = rng.uniform_vector(Out);
-  auto before = rng.uniform_vector(B * L * Out);
-  Tensor cache = Tensor::from_host(d, {B, L, Out}, before);
-  linear_into_cache(Var::constant(Tensor::from_host(d, {B, T, In}, x)), Tensor::from_host(d, {Out, In}, w),
-                    Tensor::from_host(d, {Out}, b), cache, pos);
-  const auto y = host_linear(to_double(x), to_double(w), nullptr, B * T, In, Out);
-  std::vector<double> want(before.begin(), before.end());
-  for (size_t s = 0; s < B; ++s)
-    for (size_t t = 0; t < T; ++t)
-      for (size_t o = 0; o < Out; ++o) want[(s * L + pos + t) * Out + o] = y[(s * T + t) * Out + o] + b[o];
-  CloseReport rep = require_close(cache.to_host(), want, 1e-5, 1e-6, "cache");
-  INFO(rep.message);
-  CHECK(rep.ok);
-  CHECK_THROWS_AS(linear_into_cache(Var::constant(Tensor::from_host(d, {B, T, In}, x)),
-                                    Tensor::from_host(d, {Out, In}, w), Tensor(), cache, L - T + 1),
-                  ShapeError);
+  const size_t L = 7, In = 11, Out = 9, pos = 2;
+  struct Case {
+    size_t B, T;
+  };
+  for (const Case c : {Case{2, 3}, Case{5, 1}, Case{20, 1}}) {
+    const size_t B = c.B, T = c.T;
+    INFO("B=" << B << " T=" << T);
+    HostRng rng(29 + B);
+    const auto x = rng.uniform_vector(B * T * In);
+    // Weights, biases and caches each a pair in one buffer, as a layer holds them.
+    const KeyValue w = key_value_caches(d, {Out, In}), b = key_value_caches(d, {Out}),
+                   cache = key_value_caches(d, {B, L, Out});
+    std::vector<std::vector<float>> wv(2), bv(2), before(2);
+    for (size_t p = 0; p < 2; ++p) {
+      wv[p] = rng.uniform_vector(Out * In), bv[p] = rng.uniform_vector(Out);
+      before[p] = rng.uniform_vector(B * L * Out);
+    }
+    w.k.copy_from_host(wv[0]), w.v.copy_from_host(wv[1]), b.k.copy_from_host(bv[0]),
+        b.v.copy_from_host(bv[1]);
+    cache.k.copy_from_host(before[0]), cache.v.copy_from_host(before[1]);
+    const uint64_t launches = d.counters().launches;
+    linear_into_caches(Var::constant(Tensor::from_host(d, {B, T, In}, x)), w, b, cache, pos);
+    if (B * T <= 16) CHECK(d.counters().launches - launches == 1);
+    for (size_t p = 0; p < 2; ++p) {
+      const auto y = host_linear(to_double(x), to_double(wv[p]), nullptr, B * T, In, Out);
+      std::vector<double> want(before[p].begin(), before[p].end());
+      for (size_t s = 0; s < B; ++s)
+        for (size_t t = 0; t < T; ++t)
+          for (size_t o = 0; o < Out; ++o)
+            want[(s * L + pos + t) * Out + o] = y[(s * T + t) * Out + o] + bv[p][o];
+      CloseReport rep =
+          require_close((p ? cache.v : cache.k).to_host(), want, 1e-5, 1e-6, p ? "values" : "keys");
+      INFO(rep.message);
+      CHECK(rep.ok);
+    }
+    const Var xv = Var::constant(Tensor::from_host(d, {B, T, In}, x));
+    CHECK_THROWS_AS(linear_into_caches(xv, w, b, cache, L - T + 1), ShapeError);
+    // A pair in two buffers, or in the wrong order, cannot be one launch: refused, not split.
+    const Tensor other = Tensor::from_host(d, {Out, In}, wv[1]);
+    try {
+      linear_into_caches(xv, {w.k, other}, b, cache, pos);
+      FAIL("a weight pair in two buffers was accepted");
+    } catch (const ShapeError& e) {
+      CHECK_THAT(e.what(), Catch::Contains("weights: the pair") && Catch::Contains("two buffers"));
+    }
+    CHECK_THROWS_AS(linear_into_caches(xv, w, b, {cache.v, cache.k}, pos), ShapeError);
+  }
 }
 
 TEST_CASE("linear: a weight used twice accumulates both gradients", "[linear]") {
@@ -222,10 +253,14 @@ TEST_CASE("pre_norm defers to the products only when nothing records and the row
     CHECK(d.counters().launches - before == 1);
     const Var separate = linear(tape, layer_norm(tape, x, gain, beta), w, &b);
     CHECK(fused.value().to_host() == separate.value().to_host());
-    // Into a cache: rows pos.. of [2, 10, Out], the same bits.
-    Tensor c1 = Tensor::zeros(d, {2, 10, Out}), c2 = Tensor::zeros(d, {2, 10, Out});
-    linear_into_cache(deferred, w.value(), b.value(), c1, 1);
-    linear_into_cache(layer_norm(tape, x, gain, beta), w.value(), b.value(), c2, 1);
-    CHECK(c1.to_host() == c2.to_host());
+    // Into key and value caches: rows pos.. of [2, 10, Out], the same bits.
+    const KeyValue wp = key_value_caches(d, {Out, In}), bp = key_value_caches(d, {Out});
+    wp.k.copy_from_host(w.value().to_host()), wp.v.copy_from_host(rng.uniform_vector(Out * In));
+    bp.k.copy_from_host(b.value().to_host()), bp.v.copy_from_host(rng.uniform_vector(Out));
+    const KeyValue c1 = key_value_caches(d, {2, 10, Out}), c2 = key_value_caches(d, {2, 10, Out});
+    linear_into_caches(deferred, wp, bp, c1, 1);
+    linear_into_caches(layer_norm(tape, x, gain, beta), wp, bp, c2, 1);
+    CHECK(c1.k.to_host() == c2.k.to_host());
+    CHECK(c1.v.to_host() == c2.v.to_host());
   }
 }

@@ -205,31 +205,51 @@ TEST_CASE("grouped_linear's residual and ReLU epilogue match the host and finite
       }
 }
 
-TEST_CASE("grouped_linear_into_cache writes each group's x_g w_g^T + b_g into the cache rows from pos",
+// The experts' and the gating network's keys and values: at T = 1 (a decoding step) one launch
+// for groups and both projections, at T > 1 one per projection.
+TEST_CASE("grouped_linear_into_caches writes each group's keys and values into the cache rows from pos",
           "[moe]") {
   Device& d = test_device();
-  const size_t G = 3, B = 2, T = 2, L = 5, in = 4, out = 6, pos = 3;
-  HostRng rng(31);
-  auto x = rng.uniform_vector(B * T * G * in), w = rng.uniform_vector(G * out * in),
-       b = rng.uniform_vector(G * out);
-  auto before = rng.uniform_vector(B * L * G * out);
-  Tensor cache = Tensor::from_host(d, {B, L, G * out}, before);
-  grouped_linear_into_cache(Var::constant(Tensor::from_host(d, {B, T, G * in}, x)),
-                            Tensor::from_host(d, {G, out, in}, w), Tensor::from_host(d, {G, out}, b), cache,
-                            pos);
-  std::vector<double> want(before.begin(), before.end());
-  for (size_t s = 0; s < B; ++s)
-    for (size_t t = 0; t < T; ++t)
-      for (size_t g = 0; g < G; ++g)
-        for (size_t o = 0; o < out; ++o) {
-          double z = b[g * out + o];
-          for (size_t i = 0; i < in; ++i)
-            z += (double)w[(g * out + o) * in + i] * x[(s * T + t) * G * in + g * in + i];
-          want[((s * L + pos + t) * G + g) * out + o] = z;
-        }
-  CloseReport rep = require_close(cache.to_host(), want, 1e-5, 1e-6, "cache");
-  INFO(rep.message);
-  CHECK(rep.ok);
+  const size_t G = 3, L = 5, in = 4, out = 6, pos = 3;
+  struct Case {
+    size_t B, T;
+    uint64_t launches;  // 0: not counted (the tiled kernel's transposes)
+  };
+  for (const Case c : {Case{2, 2, 2}, Case{4, 1, 1}, Case{20, 1, 0}}) {
+    const size_t B = c.B, T = c.T;
+    INFO("B=" << B << " T=" << T);
+    HostRng rng(31 + B);
+    const auto x = rng.uniform_vector(B * T * G * in);
+    const KeyValue w = key_value_caches(d, {G, out, in}), b = key_value_caches(d, {G, out}),
+                   cache = key_value_caches(d, {B, L, G * out});
+    std::vector<std::vector<float>> wv(2), bv(2), before(2);
+    for (size_t p = 0; p < 2; ++p) {
+      wv[p] = rng.uniform_vector(G * out * in), bv[p] = rng.uniform_vector(G * out);
+      before[p] = rng.uniform_vector(B * L * G * out);
+    }
+    w.k.copy_from_host(wv[0]), w.v.copy_from_host(wv[1]), b.k.copy_from_host(bv[0]),
+        b.v.copy_from_host(bv[1]);
+    cache.k.copy_from_host(before[0]), cache.v.copy_from_host(before[1]);
+    const uint64_t launches = d.counters().launches;
+    grouped_linear_into_caches(Var::constant(Tensor::from_host(d, {B, T, G * in}, x)), w, b, cache, pos);
+    if (c.launches) CHECK(d.counters().launches - launches == c.launches);
+    for (size_t p = 0; p < 2; ++p) {
+      std::vector<double> want(before[p].begin(), before[p].end());
+      for (size_t s = 0; s < B; ++s)
+        for (size_t t = 0; t < T; ++t)
+          for (size_t g = 0; g < G; ++g)
+            for (size_t o = 0; o < out; ++o) {
+              double z = bv[p][g * out + o];
+              for (size_t i = 0; i < in; ++i)
+                z += (double)wv[p][(g * out + o) * in + i] * x[(s * T + t) * G * in + g * in + i];
+              want[((s * L + pos + t) * G + g) * out + o] = z;
+            }
+      CloseReport rep =
+          require_close((p ? cache.v : cache.k).to_host(), want, 1e-5, 1e-6, p ? "values" : "keys");
+      INFO(rep.message);
+      CHECK(rep.ok);
+    }
+  }
 }
 
 TEST_CASE("grouped_layer_norm normalises each group with its own gain and bias", "[moe]") {
@@ -1011,10 +1031,14 @@ TEST_CASE("grouped_pre_norm in the grouped products equals grouped_layer_norm th
   const Var xn = grouped_layer_norm(tape, x, gain, beta);
   CHECK(grouped_linear(tape, deferred, w, &b, false).value().to_host() ==
         grouped_linear(tape, xn, w, &b, false).value().to_host());
-  Tensor c1 = Tensor::zeros(d, {B, 5, G * out}), c2 = Tensor::zeros(d, {B, 5, G * out});
-  grouped_linear_into_cache(deferred, w.value(), b.value(), c1, 2);
-  grouped_linear_into_cache(xn, w.value(), b.value(), c2, 2);
-  CHECK(c1.to_host() == c2.to_host());
+  const KeyValue wp = key_value_caches(d, {G, out, in}), bp = key_value_caches(d, {G, out});
+  wp.k.copy_from_host(w.value().to_host()), wp.v.copy_from_host(rng.uniform_vector(G * out * in));
+  bp.k.copy_from_host(b.value().to_host()), bp.v.copy_from_host(rng.uniform_vector(G * out));
+  const KeyValue c1 = key_value_caches(d, {B, 5, G * out}), c2 = key_value_caches(d, {B, 5, G * out});
+  grouped_linear_into_caches(deferred, wp, bp, c1, 2);
+  grouped_linear_into_caches(xn, wp, bp, c2, 2);
+  CHECK(c1.k.to_host() == c2.k.to_host());
+  CHECK(c1.v.to_host() == c2.v.to_host());
   CHECK_THROWS_AS(linear(tape, deferred, Var::constant(Tensor::zeros(d, {out, G * in}))), ShapeError);
   CHECK_THROWS_AS(grouped_linear(tape, deferred, w, &b, true), ShapeError);  // a shared input
 }
