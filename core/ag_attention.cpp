@@ -16,6 +16,8 @@ Var attention(Tape& tape, const Var& q, const Var& k, const Var& v, const Attent
   MOMP_REQUIRE(q.value().rank() == 3, ShapeError,
                "attention: q has shape " << shape_str(q.shape()) << ", expected [B, Tq, H*dh]");
   const bool grad = tape.needs_grad({&q, &k, &v});
+  MOMP_REQUIRE(!grad || opt.query_batch_stride == 0, ShapeError,
+               "attention: a query sentence stride is inference-only (it has no backward)");
   Tensor out = Tensor::empty(device, q.shape());
   Tensor lse;
   if (grad) lse = Tensor::empty(device, {q.shape()[0], opt.heads, q.shape()[1]});

@@ -14,7 +14,7 @@ Var layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float
 
 /// A pre-norm sublayer's input: x's rows layer-normalised over the last dimension. Either `x`
 /// holds the normalised rows, or `norm` is set, x holds the raw rows, and every product that
-/// reads them (linear, linear_into_caches, grouped_linear, grouped_linear_into_caches) normalises
+/// reads them (linear, linear_qkv_into_slab, grouped_linear, grouped_linear_qkv_into_slab) normalises
 /// them inside its own GEMM launch (core/gemm.hpp, GemmLayerNorm): the same bits, one launch
 /// fewer per sublayer of a decoding step. A Var converts to the first form.
 struct PreNormed {

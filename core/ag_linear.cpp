@@ -20,46 +20,48 @@ Tensor linear_epilogue_backward(const Var& out, const Var& residual, bool relu, 
   return dz;
 }
 
-KeyValue key_value_caches(Device& device, const Shape& shape) {
+QueryKeyValue self_attention_slab(Device& device, const Shape& shape) {
   const size_t n = shape_numel(shape);
-  const Tensor slab = Tensor::zeros(device, {2 * n});
+  const Tensor slab = Tensor::zeros(device, {3 * n});
   return {Tensor(slab.storage(), slab.offset(), shape, DType::f32),
-          Tensor(slab.storage(), slab.offset() + n, shape, DType::f32)};
+          Tensor(slab.storage(), slab.offset() + n, shape, DType::f32),
+          Tensor(slab.storage(), slab.offset() + 2 * n, shape, DType::f32)};
 }
 
-void linear_into_caches(const PreNormed& input, const KeyValue& w, const KeyValue& bias,
-                        const KeyValue& cache, size_t pos) {
+StepQueries linear_qkv_into_slab(const PreNormed& input, const QueryKeyValue& w, const QueryKeyValue& bias,
+                                 const QueryKeyValue& slab, size_t pos) {
   const Tensor& x = input.x.value();
   MOMP_REQUIRE(input.groups() == 1, ShapeError,
-               "linear_into_caches: a pre-norm of " << input.groups() << " groups needs a grouped product");
+               "linear_qkv_into_slab: a pre-norm of " << input.groups() << " groups needs a grouped product");
   MOMP_REQUIRE(
-      w.k.rank() == 2 && x.rank() == 3 && cache.k.rank() == 3 && x.dim(2) == w.k.dim(1) &&
-          cache.k.dim(2) == w.k.dim(0) && cache.k.dim(0) == x.dim(0) && pos + x.dim(1) <= cache.k.dim(1),
+      w.q.rank() == 2 && x.rank() == 3 && slab.q.rank() == 3 && x.dim(2) == w.q.dim(1) &&
+          slab.q.dim(2) == w.q.dim(0) && slab.q.dim(0) == x.dim(0) && pos + x.dim(1) <= slab.q.dim(1),
       ShapeError,
-      "linear_into_caches: x " << shape_str(x.shape()) << " w " << shape_str(w.k.shape()) << " into rows "
-                               << pos << ".. of caches " << shape_str(cache.k.shape()));
-  const size_t B = x.dim(0), T = x.dim(1), in_f = w.k.dim(1), out_f = w.k.dim(0), L = cache.k.dim(1);
-  MOMP_REQUIRE(bias.k.defined() == bias.v.defined(), ShapeError,
-               "linear_into_caches: give both biases or neither");
-  const GemmPair wp = gemm_pair(w.k, w.v, 0, "linear_into_caches: weights");
-  const GemmPair cp = gemm_pair(cache.k, cache.v, pos * out_f, "linear_into_caches: caches");
-  GemmPair bp;
-  if (bias.k.defined()) {
-    check_shape("linear_into_caches", "bias", bias.k, {out_f});
-    bp = gemm_pair(bias.k, bias.v, 0, "linear_into_caches: biases");
+      "linear_qkv_into_slab: x " << shape_str(x.shape()) << " w " << shape_str(w.q.shape()) << " into rows "
+                                 << pos << ".. of a slab of " << shape_str(slab.q.shape()));
+  const size_t B = x.dim(0), T = x.dim(1), in_f = w.q.dim(1), out_f = w.q.dim(0), L = slab.q.dim(1);
+  MOMP_REQUIRE(bias.q.defined() == bias.k.defined() && bias.k.defined() == bias.v.defined(), ShapeError,
+               "linear_qkv_into_slab: give all three biases or none");
+  const GemmStack ws = gemm_stack({w.q, w.k, w.v}, 0, "linear_qkv_into_slab: weights");
+  const GemmStack cs = gemm_stack({slab.q, slab.k, slab.v}, pos * out_f, "linear_qkv_into_slab: slab");
+  GemmStack bs;
+  if (bias.q.defined()) {
+    check_shape("linear_qkv_into_slab", "bias", bias.q, {out_f});
+    bs = gemm_stack({bias.q, bias.k, bias.v}, 0, "linear_qkv_into_slab: biases");
   }
-  GemmSpec s;  // pair p (keys, values), sentence b: x[b] [T, in] times w_p^T into cache_p[b, pos..]
-  s.m = T, s.n = out_f, s.k = in_f, s.trans_b = true, s.batch_outer = 2, s.batch_inner = B;
+  GemmSpec s;  // projection p (q, k, v), sentence b: x[b] [T, in] times w_p^T into slab_p[b, pos..]
+  s.m = T, s.n = out_f, s.k = in_f, s.trans_b = true, s.batch_outer = 3, s.batch_inner = B;
   s.a = {in_f, 0, T * in_f};
-  s.b = {in_f, wp.stride, 0};
-  s.c = {out_f, cp.stride, L * out_f};
-  s.bias = {0, bp.stride, 0};
-  if (T == 1) {  // a decoding step: one matrix of B rows, L cache rows apart (not B one-row ones)
+  s.b = {in_f, ws.stride, 0};
+  s.c = {out_f, cs.stride, L * out_f};
+  s.bias = {0, bs.stride, 0};
+  if (T == 1) {  // a decoding step: one matrix of B rows, L slab rows apart (not B one-row ones)
     s.m = B, s.batch_inner = 1;
     s.a.stride_inner = 0;
-    s.c = {L * out_f, cp.stride, 0};
+    s.c = {L * out_f, cs.stride, 0};
   }
-  gemm_strided(s, x, wp.span, cp.span, bp.span, Tensor(), input.norm ? &*input.norm : nullptr);
+  gemm_strided(s, x, ws.span, cs.span, bs.span, Tensor(), input.norm ? &*input.norm : nullptr);
+  return {Tensor(slab.q.storage(), slab.q.offset() + pos * out_f, {B, T, out_f}, DType::f32), L * out_f};
 }
 
 Var linear(Tape& tape, const PreNormed& input, const Var& w, const Var* bias,

@@ -23,24 +23,34 @@ struct LinearEpilogue {
 Var linear(Tape& tape, const PreNormed& x, const Var& w, const Var* bias = nullptr,
            const LinearEpilogue& epilogue = {});
 
-/// An attention layer's key and value tensors of one kind: weights, biases or caches.
-struct KeyValue {
-  Tensor k, v;
+/// One attention layer's query, key and value tensors of one kind: its projections' weights or
+/// biases, or its decoding slab. Over a memory (cross-attention) only k and v are set.
+struct QueryKeyValue {
+  Tensor q, k, v;
 };
 
-/// Zeroed key and value caches of `shape` each, allocated as one slab (v right after k), as
-/// linear_into_caches and grouped_linear_into_caches need them.
-KeyValue key_value_caches(Device& device, const Shape& shape);
+/// A self-attention's decoding slab: the queries' rows, the key cache and the value cache, each
+/// of `shape` [B, L, out] and zeroed, in one buffer in that order, so that one GEMM writes a
+/// step's queries, keys and values (linear_qkv_into_slab, grouped_linear_qkv_into_slab).
+QueryKeyValue self_attention_slab(Device& device, const Shape& shape);
 
-/// Inference (no gradient): a decoding step's keys and values. x [B, T, in] through the key and
-/// the value projections (w.k, w.v [out, in]; biases [out], or both undefined), written straight
-/// into rows pos .. pos+T-1 of the caches [B, L, out]: one GEMM batched over the pair and the
-/// sentences whose C rows are the caches' (no copy, one launch for both). Weights, biases and
-/// caches must each be a pair in one buffer, the value after the key (core/gemm.hpp,
-/// gemm_pair): a layer declares its parameters in that order and allocates its caches with
-/// key_value_caches. Other rows are left as they are. A deferred pre-norm runs in the launch.
-void linear_into_caches(const PreNormed& x, const KeyValue& w, const KeyValue& bias, const KeyValue& cache,
-                        size_t pos);
+/// A decoding step's queries as attention reads them: `q` [B, T, out] a view of sentence 0's
+/// new rows in the slab, `batch_stride` the elements to the next sentence's
+/// (AttentionOptions::query_batch_stride).
+struct StepQueries {
+  Tensor q;
+  size_t batch_stride = 0;
+};
+
+/// Inference (no gradient): a decoding step's q, k and v projections of x [B, T, in] (weights
+/// [out, in]; biases [out], or all undefined) written straight into rows pos .. pos+T-1 of the
+/// slab's three [B, L, out] parts: one GEMM batched over the three projections and the
+/// sentences, whose C rows are the slab's (no copy). The weights, the biases and the slab must
+/// each be evenly spaced in one buffer (core/gemm.hpp, gemm_stack): a layer declares q, k and v
+/// in that order and allocates its slab with self_attention_slab. Other rows are left as they
+/// are. A deferred pre-norm runs in the launch.
+StepQueries linear_qkv_into_slab(const PreNormed& x, const QueryKeyValue& w, const QueryKeyValue& bias,
+                                 const QueryKeyValue& slab, size_t pos);
 
 /// For the backward of an op with a LinearEpilogue (this one and grouped_linear): the gradient
 /// at the GEMM's output as [rows, cols] (out's gradient masked by out > 0 under the ReLU, where

@@ -124,52 +124,55 @@ Var grouped_linear(Tape& tape, const PreNormed& input, const Var& w, const Var* 
   return out;
 }
 
-void grouped_linear_into_caches(const PreNormed& input, const KeyValue& w, const KeyValue& bias,
-                                const KeyValue& cache, size_t pos) {
+StepQueries grouped_linear_qkv_into_slab(const PreNormed& input, const QueryKeyValue& w,
+                                         const QueryKeyValue& bias, const QueryKeyValue& slab, size_t pos) {
   const Tensor& x = input.x.value();
-  MOMP_REQUIRE(w.k.rank() == 3 && x.rank() == 3 && cache.k.rank() == 3, ShapeError,
-               "grouped_linear_into_caches: x " << shape_str(x.shape()) << ", w " << shape_str(w.k.shape())
-                                                << ", caches " << shape_str(cache.k.shape()));
-  const size_t G = w.k.dim(0), out_f = w.k.dim(1), in_f = w.k.dim(2);
-  const size_t B = x.dim(0), T = x.dim(1), L = cache.k.dim(1);
-  MOMP_REQUIRE(x.dim(2) == G * in_f && cache.k.dim(2) == G * out_f && cache.k.dim(0) == B && pos + T <= L,
+  const char* op = "grouped_linear_qkv_into_slab";
+  MOMP_REQUIRE(w.q.rank() == 3 && x.rank() == 3 && slab.q.rank() == 3, ShapeError,
+               op << ": x " << shape_str(x.shape()) << ", w " << shape_str(w.q.shape()) << ", slab "
+                  << shape_str(slab.q.shape()));
+  const size_t G = w.q.dim(0), out_f = w.q.dim(1), in_f = w.q.dim(2);
+  const size_t B = x.dim(0), T = x.dim(1), L = slab.q.dim(1);
+  MOMP_REQUIRE(x.dim(2) == G * in_f && slab.q.dim(2) == G * out_f && slab.q.dim(0) == B && pos + T <= L,
                ShapeError,
-               "grouped_linear_into_caches: x " << shape_str(x.shape()) << " w " << shape_str(w.k.shape())
-                                                << " into rows " << pos << ".. of caches "
-                                                << shape_str(cache.k.shape()));
-  check_shape("grouped_linear_into_caches", "bias", bias.k, {G, out_f});
+               op << ": x " << shape_str(x.shape()) << " w " << shape_str(w.q.shape()) << " into rows " << pos
+                  << ".. of a slab of " << shape_str(slab.q.shape()));
+  check_shape(op, "bias", bias.q, {G, out_f});
   const size_t start = pos * G * out_f;
-  const GemmPair wp = gemm_pair(w.k, w.v, 0, "grouped_linear_into_caches: weights");
-  const GemmPair bp = gemm_pair(bias.k, bias.v, 0, "grouped_linear_into_caches: biases");
-  const GemmPair cp = gemm_pair(cache.k, cache.v, start, "grouped_linear_into_caches: caches");
+  const GemmStack ws = gemm_stack({w.q, w.k, w.v}, 0, std::string(op) + ": weights");
+  const GemmStack bs = gemm_stack({bias.q, bias.k, bias.v}, 0, std::string(op) + ": biases");
+  const GemmStack cs = gemm_stack({slab.q, slab.k, slab.v}, start, std::string(op) + ": slab");
   GemmLayerNorm norm;
-  const GemmLayerNorm* fused = group_norm(input, G, in_f, false, "grouped_linear_into_caches", norm);
+  const GemmLayerNorm* fused = group_norm(input, G, in_f, false, op, norm);
   GemmSpec s;
   s.n = out_f, s.k = in_f, s.trans_b = true, s.batch_outer = G;
   if (T == 1) {
-    // Batch (g, p): the B sentences are the rows of one matrix (cache rows L apart), not B
-    // one-row matrices (PoCL pays per work-group: 20% of a batch-32 step); p picks the key or
-    // the value projection. The layer norm's gain is per group, the same for both.
-    s.m = B, s.batch_inner = 2;
+    // Batch (g, p): the B sentences are the rows of one matrix (slab rows L apart), not B
+    // one-row matrices (PoCL pays per work-group: 20% of a batch-32 step); p picks the q, k or
+    // v projection. The layer norm's gain is per group, the same for all three.
+    s.m = B, s.batch_inner = 3;
     s.a = {G * in_f, in_f, 0};
-    s.b = {in_f, out_f * in_f, wp.stride};
-    s.c = {L * G * out_f, out_f, cp.stride};
-    s.bias = {0, out_f, bp.stride};
-    gemm_strided(s, x, wp.span, cp.span, bp.span, Tensor(), fused);
-    return;
+    s.b = {in_f, out_f * in_f, ws.stride};
+    s.c = {L * G * out_f, out_f, cs.stride};
+    s.bias = {0, out_f, bs.stride};
+    gemm_strided(s, x, ws.span, cs.span, bs.span, Tensor(), fused);
+  } else {
+    // Batch (g, b): x[b, :, g] [T, in] times w_g^T into slab_p[b, pos.., g], once per projection.
+    s.m = T, s.batch_inner = B;
+    s.a = {G * in_f, in_f, T * G * in_f};
+    s.b = {in_f, out_f * in_f, 0};
+    s.c = {G * out_f, out_f, L * G * out_f};
+    s.bias = {0, out_f, 0};
+    auto part = [](const QueryKeyValue& t, int p) -> const Tensor& {
+      return p == 0 ? t.q : p == 1 ? t.k : t.v;
+    };
+    for (int p = 0; p < 3; ++p) {
+      const Tensor& c = part(slab, p);
+      gemm_strided(s, x, part(w, p), Tensor(c.storage(), c.offset() + start, {c.numel() - start}, DType::f32),
+                   part(bias, p), Tensor(), fused);
+    }
   }
-  // Batch (g, b): x[b, :, g] [T, in] times w_g^T into cache[b, pos.., g], once per projection.
-  s.m = T, s.batch_inner = B;
-  s.a = {G * in_f, in_f, T * G * in_f};
-  s.b = {in_f, out_f * in_f, 0};
-  s.c = {G * out_f, out_f, L * G * out_f};
-  s.bias = {0, out_f, 0};
-  for (const size_t p : {size_t(0), size_t(1)}) {
-    const Tensor& c = p ? cache.v : cache.k;
-    gemm_strided(s, x, p ? w.v : w.k,
-                 Tensor(c.storage(), c.offset() + start, {c.numel() - start}, DType::f32),
-                 p ? bias.v : bias.k, Tensor(), fused);
-  }
+  return {Tensor(slab.q.storage(), slab.q.offset() + start, {B, T, G * out_f}, DType::f32), L * G * out_f};
 }
 
 Var grouped_layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float eps) {

@@ -23,14 +23,15 @@ namespace momp {
 Var grouped_linear(Tape& tape, const PreNormed& x, const Var& w, const Var* bias, bool shared_input,
                    const LinearEpilogue& epilogue = {});
 
-/// Inference (no gradient): a decoding step's keys and values, grouped: the key and the value
-/// grouped_linear of x [B, T, G * in] (w.k, w.v [G, out, in], biases [G, out]) written straight
-/// into rows pos .. pos+T-1 of the caches [B, L, G * out], no copy. At T = 1 (a decoding step)
-/// one GEMM batched over groups and the pair; at T > 1 one per projection (groups, sentences
-/// and the pair would be three batch levels). The pairs lie in one buffer each, as
-/// linear_into_caches requires. A deferred grouped pre-norm runs in the launches.
-void grouped_linear_into_caches(const PreNormed& x, const KeyValue& w, const KeyValue& bias,
-                                const KeyValue& cache, size_t pos);
+/// Inference (no gradient): linear_qkv_into_slab grouped. The q, k and v grouped_linear of x
+/// [B, T, G * in] (weights [G, out, in], biases [G, out]) written straight into rows pos ..
+/// pos+T-1 of the slab's three [B, L, G * out] parts, no copy. At T = 1 (a decoding step) one
+/// GEMM batched over groups and the three projections; at T > 1 one per projection (groups,
+/// sentences and projections would be three batch levels). Weights, biases and slab are evenly
+/// spaced in one buffer each, as linear_qkv_into_slab requires. A deferred grouped pre-norm runs
+/// in the launches.
+StepQueries grouped_linear_qkv_into_slab(const PreNormed& x, const QueryKeyValue& w,
+                                         const QueryKeyValue& bias, const QueryKeyValue& slab, size_t pos);
 
 /// Layer norm of each group's C features (x [..., G * C]), then the group's own gain and bias
 /// (gain, bias [G, C]): the normalisation without affine (core/layer_norm.hpp with unit gain)

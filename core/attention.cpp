@@ -158,10 +158,16 @@ void attention_forward(const Tensor& q, const Tensor& k, const Tensor& v, const 
   // Tiles of 16 query rows, or one row per work-item when there are too few rows to fill a
   // tile (KV-cache decoding).
   const bool by_rows = d.Tq < kLanes;
+  const size_t row = d.H * d.dh, q_bs = opt.query_batch_stride ? opt.query_batch_stride : d.Tq * row;
+  MOMP_REQUIRE(q_bs >= d.Tq * row && 4 * (q.offset() + (d.B - 1) * q_bs + d.Tq * row) <= q.storage()->bytes(),
+               ShapeError,
+               "attention_forward: queries " << shape_str(q.shape()) << " at a sentence stride of " << q_bs
+                                             << " overlap or run past their buffer");
   q.device().counters().flops += attention_forward_flops(d, opt);
   attention_kernel(q.device(), by_rows ? "attention_forward_rows" : "attention_forward", d, drop.p > 0.0f)
       .launch(by_rows ? d.B * d.H * d.Tq : d.B * d.H * tiles(d.Tq), by_rows ? kLocalRows : kLocalTiles,
-              common_args(d, opt, drop, q), q, k, v, out, lse.defined() ? 1 : 0, or_dummy(lse, out));
+              common_args(d, opt, drop, q), q, (uint64_t)q_bs, k, v, out, lse.defined() ? 1 : 0,
+              or_dummy(lse, out));
 }
 
 void attention_backward(const Tensor& q, const Tensor& k, const Tensor& v, const Tensor& out,
@@ -170,6 +176,8 @@ void attention_backward(const Tensor& q, const Tensor& k, const Tensor& v, const
                         float beta_k, const Tensor& dv, float beta_v) {
   const char* op = "attention_backward";
   const Dims d = check_inputs(op, q, k, v, opt, drop);
+  MOMP_REQUIRE(opt.query_batch_stride == 0, ShapeError,
+               op << ": a query sentence stride is forward-only (decoding), got " << opt.query_batch_stride);
   check_shape(op, "out", out, q.shape());
   check_shape(op, "dout", dout, q.shape());
   check_shape(op, "lse", lse, {d.B, d.H, d.Tq});

@@ -19,6 +19,11 @@ struct AttentionOptions {
   float dropout = 0.0f;     ///< p on the attention weights (active only when training)
   Tensor key_lengths;       ///< int32 [B]: keys >= length are hidden; undefined: none
   Tensor query_lengths;     ///< int32 [B]: rows >= length give 0, get 0 gradient; undefined: none
+  /// Forward only: elements from one sentence's query rows to the next's in q's buffer; 0: Tq *
+  /// H*dh (q contiguous). With a stride q is a view of the first sentence's rows (its shape
+  /// the logical [B, Tq, H*dh]) and the buffer must reach the last sentence's: a decoding step's
+  /// queries, written into a slab by the same GEMM as its keys and values (core/ag_linear.hpp).
+  size_t query_batch_stride = 0;
 };
 
 /// The Philox key of one attention call's dropout: (seed, step, op) as Tape hands them out.

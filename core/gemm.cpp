@@ -247,20 +247,23 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
            (uint64_t)r_op.stride_outer, (uint64_t)r_op.stride_inner, (unsigned)s.relu);
 }
 
-GemmPair gemm_pair(const Tensor& first, const Tensor& second, size_t start, const std::string& name) {
-  MOMP_REQUIRE(
-      first.defined() && second.defined() && first.storage() == second.storage() &&
-          first.shape() == second.shape() && second.offset() >= first.offset() + first.numel() &&
-          start <= first.numel(),
-      ShapeError,
-      name << ": the pair must be two tensors of one shape in one buffer, the second after the first, got "
-           << (first.defined() ? shape_str(first.shape()) : "[]") << " and "
-           << (second.defined() ? shape_str(second.shape()) : "[]")
-           << (first.defined() && second.defined() && first.storage() != second.storage() ? " in two buffers"
-                                                                                          : ""));
-  const size_t end = second.offset() + second.numel();
+GemmStack gemm_stack(const std::vector<Tensor>& parts, size_t start, const std::string& name) {
+  MOMP_REQUIRE(parts.size() >= 2 && parts[0].defined() && parts[1].defined(), ShapeError,
+               name << ": a stack needs at least two tensors");
+  const Tensor& first = parts.front();
+  const size_t stride = parts[1].offset() > first.offset() ? parts[1].offset() - first.offset() : 0;
+  bool even = stride >= first.numel() && start <= first.numel();
+  for (size_t i = 1; i < parts.size() && even; ++i)
+    even = parts[i].defined() && parts[i].storage() == first.storage() && parts[i].shape() == first.shape() &&
+           parts[i].offset() == first.offset() + i * stride;
+  MOMP_REQUIRE(even, ShapeError,
+               name << ": the " << parts.size()
+                    << " tensors must have one shape and lie evenly spaced in one "
+                    << "buffer, in order (the first is " << shape_str(first.shape()) << ")");
+  const Tensor& last = parts.back();
+  const size_t end = last.offset() + last.numel();
   return {Tensor(first.storage(), first.offset() + start, {end - first.offset() - start}, first.dtype()),
-          second.offset() - first.offset()};
+          stride};
 }
 
 FrozenWeights::FrozenWeights(Device& device, std::vector<std::shared_ptr<Storage>> storages)

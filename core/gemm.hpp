@@ -87,15 +87,15 @@ void gemm_strided(const GemmSpec& spec, const Tensor& a, const Tensor& b, const 
                   const Tensor& bias = Tensor(), const Tensor& residual = Tensor(),
                   const GemmLayerNorm* layer_norm = nullptr);
 
-/// Two same-shaped tensors in one buffer, `second` after `first` (a layer's key and value
-/// weights, declared one after the other; its key and value caches, allocated as one slab), as
-/// one operand of a GEMM batched over the pair: `stride` from first to second, `span` the view
-/// from first's element `start` through second's end. ShapeError naming `name` otherwise.
-struct GemmPair {
+/// Tensors of one shape evenly spaced in one buffer, in order (a layer's q, k and v weights,
+/// declared one after the other; its decoding slab), as one operand of a GEMM batched over
+/// them: `stride` from each to the next, `span` the view from the first one's element `start`
+/// through the last one's end. ShapeError naming `name` otherwise.
+struct GemmStack {
   Tensor span;
   size_t stride = 0;
 };
-GemmPair gemm_pair(const Tensor& first, const Tensor& second, size_t start, const std::string& name);
+GemmStack gemm_stack(const std::vector<Tensor>& parts, size_t start, const std::string& name);
 
 /// A decode's weights held fixed: while one is alive on a device, a GEMM whose op(B) = B^T lies
 /// in one of `storages` (a model's parameter buffers) transposes that B once and reuses the copy

@@ -4,6 +4,8 @@
 //
 // q [B, Tq, H*DH], k and v [B, Tk, H*DH], o [B, Tq, H*DH]: heads interleaved in the last
 // dimension, so head h of row t is the DH values at t*H*DH + h*DH. lse and delta are [B, H, Tq].
+// The forward kernels take q's sentence stride q_bs (Tq*H*DH when contiguous): a decoding step's
+// queries sit in rows of a slab that the step's key and value GEMM also writes.
 // Scores s = scale * (q . k). Masks: causal (query t sees keys 0..q_offset+t), key lengths
 // (keys >= klen[b] hidden), query lengths (rows >= qlen[b] give 0 and get no gradient). A row
 // that sees no key gives 0.
@@ -314,14 +316,15 @@ __kernel void attention_forward(
     const uint B, const uint Tq, const uint Tk, const uint q_offset,
     const int causal, const float scale, const int use_klen, CTENSOR(int, klen),
     const int use_qlen, CTENSOR(int, qlen), const float p_drop, const float keep_scale,
-    const ulong seed, const ulong step, const uint op, CTENSOR(float, q), CTENSOR(float, k),
-    CTENSOR(float, v), TENSOR(float, o), const int store_lse, TENSOR(float, lse)) {
+    const ulong seed, const ulong step, const uint op, CTENSOR(float, q), const ulong q_bs,
+    CTENSOR(float, k), CTENSOR(float, v), TENSOR(float, o), const int store_lse,
+    TENSOR(float, lse)) {
   const uint tiles = (Tq + LANES - 1) / LANES;
   const uint gid = get_global_id(0);
   if (gid >= B * HEADS * tiles) return;
   const uint t0 = (gid % tiles) * LANES, bh = gid / tiles, h = bh % HEADS, b = bh / HEADS;
   const ulong ld = (ulong)HEADS * DH;  // a constant: rows are fixed offsets of one pointer
-  __global const float* qbase = AT(q) + (ulong)b * Tq * ld + h * DH;
+  __global const float* qbase = AT(q) + (ulong)b * q_bs + h * DH;
   __global const float* kbase = AT(k) + (ulong)b * Tk * ld + h * DH;
   __global const float* vbase = AT(v) + (ulong)b * Tk * ld + h * DH;
 
@@ -434,15 +437,16 @@ __kernel void attention_forward_rows(
     const uint B, const uint Tq, const uint Tk, const uint q_offset,
     const int causal, const float scale, const int use_klen, CTENSOR(int, klen),
     const int use_qlen, CTENSOR(int, qlen), const float p_drop, const float keep_scale,
-    const ulong seed, const ulong step, const uint op, CTENSOR(float, q), CTENSOR(float, k),
-    CTENSOR(float, v), TENSOR(float, o), const int store_lse, TENSOR(float, lse)) {
+    const ulong seed, const ulong step, const uint op, CTENSOR(float, q), const ulong q_bs,
+    CTENSOR(float, k), CTENSOR(float, v), TENSOR(float, o), const int store_lse,
+    TENSOR(float, lse)) {
   const uint r = get_global_id(0);
   if (r >= B * HEADS * Tq) return;
   const uint t = r % Tq, bh = r / Tq, h = bh % HEADS, b = bh / HEADS;
   const ulong ld = (ulong)HEADS * DH;  // a constant: rows are fixed offsets of one pointer
   const uint kend = visible_keys(t, b, Tq, Tk, q_offset, causal, use_klen, AT(klen), use_qlen,
                                  AT(qlen));
-  __global const float* qrow = AT(q) + ((ulong)b * Tq + t) * ld + h * DH;
+  __global const float* qrow = AT(q) + (ulong)b * q_bs + (ulong)t * ld + h * DH;
   __global const float* kbase = AT(k) + (ulong)b * Tk * ld + h * DH;
   __global const float* vbase = AT(v) + (ulong)b * Tk * ld + h * DH;
   __global float* orow = AT(o) + ((ulong)b * Tq + t) * ld + h * DH;

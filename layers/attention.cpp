@@ -41,12 +41,15 @@ Var MultiHeadAttention::forward(Tape& tape, const Var& query, const Var& key_val
 
 KVCache MultiHeadAttention::empty_cache(Device& device, size_t batch, size_t max_len) const {
   // Zeroed so no row ever holds pool garbage (the kernel reads only rows <= pos anyway).
-  return key_value_caches(device, {batch, max_len, options_.dim});
+  return self_attention_slab(device, {batch, max_len, options_.dim});
 }
 
 KVCache MultiHeadAttention::project(Tape& tape, const Var& key_value) {
   MOMP_CHECK(!tape.recording(), path() << ": cached attention is inference-only (tape records)");
-  return {k_->forward(tape, key_value).value(), v_->forward(tape, key_value).value()};
+  KVCache cache;  // keys and values of the memory; no query rows
+  cache.k = k_->forward(tape, key_value).value();
+  cache.v = v_->forward(tape, key_value).value();
+  return cache;
 }
 
 Var MultiHeadAttention::forward_cached(Tape& tape, const PreNormed& x_new, const KVCache& cache, size_t pos,
@@ -56,15 +59,16 @@ Var MultiHeadAttention::forward_cached(Tape& tape, const PreNormed& x_new, const
   MOMP_REQUIRE(cache.k.rank() == 3 && pos + tn <= cache.k.dim(1), ShapeError,
                path() << ": positions " << pos << ".." << pos + tn << " exceed the cache of "
                       << shape_str(cache.k.shape()));
-  Var q = q_->forward(tape, x_new, LinearEpilogue{});
-  // The new rows' keys and values go straight into their cache rows: one GEMM for both, no
-  // copy (k_ and v_ were declared one after the other, so their parameters are a pair).
-  linear_into_caches(x_new, {k_->weight().var.value(), v_->weight().var.value()},
-                     {k_->bias()->var.value(), v_->bias()->var.value()}, cache, pos);
+  // The new rows' queries, keys and values go straight into the slab: one GEMM for all three,
+  // no copy (q_, k_ and v_ were declared in that order, so their parameters are evenly spaced).
+  const StepQueries q = linear_qkv_into_slab(
+      x_new, {q_->weight().var.value(), k_->weight().var.value(), v_->weight().var.value()},
+      {q_->bias()->var.value(), k_->bias()->var.value(), v_->bias()->var.value()}, cache, pos);
   AttentionOptions masks;
   masks.causal = true;       // query row i (position pos+i) sees cache rows 0..pos+i;
   masks.query_offset = pos;  // rows beyond are never read
-  return attend(tape, q, cache, masks, residual);
+  masks.query_batch_stride = q.batch_stride;
+  return attend(tape, Var::constant(q.q), cache, masks, residual);
 }
 
 Var MultiHeadAttention::forward_over(Tape& tape, const PreNormed& query, const KVCache& cache,

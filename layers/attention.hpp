@@ -10,9 +10,10 @@
 namespace momp {
 
 /// Projected keys and values for cached (incremental) decoding, each [B, Tk, d] with heads
-/// interleaved as a Linear's output holds them (docs/decoding.md). A self-attention cache is one
-/// slab (key_value_caches), so a step writes both in one launch.
-using KVCache = KeyValue;
+/// interleaved as a Linear's output holds them (docs/decoding.md). A self-attention cache is a
+/// decoding slab (self_attention_slab: q holds the queries' rows), so a step writes its queries,
+/// keys and values in one launch; a cross-attention's has only k and v.
+using KVCache = QueryKeyValue;
 
 class MultiHeadAttention : public Layer {
  public:
@@ -34,7 +35,8 @@ class MultiHeadAttention : public Layer {
   Var forward(Tape& tape, const Var& query, const Var& key_value, AttentionOptions masks);
 
   // Cached decoding (inference only: the tape must not record, since no gradient reaches a cache).
-  /// A self-attention cache of max_len positions: [B, max_len, d] keys and values, zeroed.
+  /// A self-attention cache of max_len positions: [B, max_len, d] query rows, keys and values,
+  /// zeroed, in one slab.
   KVCache empty_cache(Device& device, size_t batch, size_t max_len) const;
   /// Keys and values of key_value [B, S, d], computed once (cross-attention over the memory).
   KVCache project(Tape& tape, const Var& key_value);

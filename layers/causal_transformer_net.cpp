@@ -14,8 +14,8 @@ namespace {
 
 /// Per-layer key/value caches of incremental decoding.
 struct CausalNetState : StepState {
-  std::vector<Tensor> k, v;
-  size_t length = 0;  ///< frames appended so far
+  std::vector<QueryKeyValue> slabs;  ///< one per layer
+  size_t length = 0;                 ///< frames appended so far
 };
 
 // x [B, T, C] + table[offset : offset + T] (a constant, so dx = dy).
@@ -76,31 +76,33 @@ GroupedEncoderLayer::GroupedEncoderLayer(size_t G, const CausalNetOptions& o, La
   b2_ = param(build, "feed_forward.linear_out.bias", {G, d}, Init::zeros);
 }
 
-Var GroupedEncoderLayer::forward(Tape& tape, const Var& x, const Tensor& lengths, const Tensor* k_cache,
-                                 const Tensor* v_cache, size_t offset) {
+Var GroupedEncoderLayer::forward(Tape& tape, const Var& x, const Tensor& lengths, const QueryKeyValue* slab,
+                                 size_t offset) {
   const float p = o_.dropout;
   // In a decoding step each pre-norm runs inside the GEMMs that read it (grouped_pre_norm).
   PreNormed xn = grouped_pre_norm(tape, x, ln1_g_->var, ln1_b_->var);
-  Var q = grouped_linear(tape, xn, wq_->var, &bq_->var, false);
   AttentionOptions masks;
   masks.heads = groups_ * o_.num_heads;  // the groups are extra heads: [B, T, G * H * dh]
   masks.causal = true;
   masks.dropout = p;
   masks.key_lengths = lengths;
   Var a;
-  if (k_cache) {
-    // Append this call's keys and values at positions offset.., then attend over the cache.
-    // Cached keys and values are constants (decoding has no backward), so the new rows' keys
-    // and values go straight into the cache: one GEMM for both at a step, no copy.
-    const size_t T = x.shape()[1], max_len = k_cache->shape()[1];
+  if (slab) {
+    // Append this call's rows at positions offset.., then attend over the cache. Decoding has
+    // no backward, so the new queries, keys and values go straight into the slab: one GEMM
+    // for all three at a step (the parameters were declared q, k, v, evenly spaced), no copy.
+    const size_t T = x.shape()[1], max_len = slab->k.shape()[1];
     MOMP_REQUIRE(offset + T <= max_len, ShapeError,
                  path() << ": cache of " << max_len << " positions is full (" << offset + T << " needed)");
-    grouped_linear_into_caches(xn, {wk_->var.value(), wv_->var.value()}, {bk_->var.value(), bv_->var.value()},
-                               {*k_cache, *v_cache}, offset);
+    const StepQueries q =
+        grouped_linear_qkv_into_slab(xn, {wq_->var.value(), wk_->var.value(), wv_->var.value()},
+                                     {bq_->var.value(), bk_->var.value(), bv_->var.value()}, *slab, offset);
     masks.query_offset = offset;
-    a = attention(tape, q, Var::constant(*k_cache), Var::constant(*v_cache), masks);
+    masks.query_batch_stride = q.batch_stride;
+    a = attention(tape, Var::constant(q.q), Var::constant(slab->k), Var::constant(slab->v), masks);
   } else {
     masks.query_lengths = lengths;
+    Var q = grouped_linear(tape, xn, wq_->var, &bq_->var, false);
     a = attention(tape, q, grouped_linear(tape, xn, wk_->var, &bk_->var, false),
                   grouped_linear(tape, xn, wv_->var, &bv_->var, false), masks);
   }
@@ -135,10 +137,8 @@ std::unique_ptr<StepState> GroupedCausalNet::start(Device& device, size_t batch,
   auto c = std::make_unique<CausalNetState>();
   for (size_t i = 0; i < layers_.size(); ++i) {
     // Zero-filled: positions not yet written are hidden by the causal mask, never NaN.
-    // One slab per layer: a step writes its keys and values in one launch.
-    const KeyValue kv = key_value_caches(device, {batch, max_len, groups_ * o_.hidden_size});
-    c->k.push_back(kv.k);
-    c->v.push_back(kv.v);
+    // One slab per layer: a step writes its queries, keys and values in one launch.
+    c->slabs.push_back(self_attention_slab(device, {batch, max_len, groups_ * o_.hidden_size}));
   }
   return c;
 }
@@ -149,7 +149,7 @@ Var GroupedCausalNet::forward(Tape& tape, const Var& r, const Tensor& lengths, S
   CausalNetState* cache = nullptr;
   if (state) {
     cache = dynamic_cast<CausalNetState*>(state);
-    MOMP_CHECK(cache && cache->k.size() == layers_.size(), path() << ": state built for another network");
+    MOMP_CHECK(cache && cache->slabs.size() == layers_.size(), path() << ": state built for another network");
   }
   const size_t offset = cache ? cache->length : 0;
   Var h = grouped_linear(tape, r, w_in_->var, &b_in_->var, true);
@@ -169,7 +169,7 @@ Var GroupedCausalNet::forward(Tape& tape, const Var& r, const Tensor& lengths, S
     h = add_positions(tape, h, pe_, offset);
   }
   for (size_t i = 0; i < layers_.size(); ++i)
-    h = cache ? layers_[i]->forward(tape, h, lengths, &cache->k[i], &cache->v[i], offset)
+    h = cache ? layers_[i]->forward(tape, h, lengths, &cache->slabs[i], offset)
               : layers_[i]->forward(tape, h, lengths);
   if (cache) cache->length += r.shape()[1];
   return grouped_linear(tape, grouped_pre_norm(tape, h, ln_g_->var, ln_b_->var), w_out_->var, &b_out_->var,

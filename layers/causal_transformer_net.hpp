@@ -6,6 +6,7 @@
 // its gating network (G = 1, out = K) are this network (docs/model.md, Motion primitives
 // (experts) and Gating network; docs/moe.md).
 #pragma once
+#include "core/ag_linear.hpp"
 #include <vector>
 
 #include "layers/roles.hpp"
@@ -32,11 +33,11 @@ class GroupedEncoderLayer : public Layer {
     return Layer::activation_floats(batch, length) +
            4.0 * (double)groups_ * batch * (double)o_.num_heads * length * length;
   }
-  /// x [B, T, G * d]. With k_cache / v_cache ([B, max_len, G * d], zero-filled) the T rows are
-  /// positions offset.. of the sequence: their keys and values are written into the caches and
-  /// attention reads the caches (causal, query offset).
-  Var forward(Tape& tape, const Var& x, const Tensor& lengths, const Tensor* k_cache = nullptr,
-              const Tensor* v_cache = nullptr, size_t offset = 0);
+  /// x [B, T, G * d]. With a decoding slab (self_attention_slab, [B, max_len, G * d] parts) the
+  /// T rows are positions offset.. of the sequence: their queries, keys and values are written
+  /// into the slab and attention reads it (causal, query offset).
+  Var forward(Tape& tape, const Var& x, const Tensor& lengths, const QueryKeyValue* slab = nullptr,
+              size_t offset = 0);
 
  private:
   size_t groups_;

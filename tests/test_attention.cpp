@@ -246,6 +246,22 @@ TEST_CASE("attention KV-cache forward equals the last rows of the full computati
     CloseReport rep = require_close(got, want, tol, tol, "last " + std::to_string(r) + " rows");
     INFO(rep.message);
     CHECK(rep.ok);
+
+    // The same queries as rows T-r.. of a [B, Tmax, W] slab (a decoding step's, written with the
+    // keys and values): read at a sentence stride, the same bits; the other rows hold NaN.
+    std::vector<float> qslab(B * Tmax * W, NAN);
+    for (size_t b = 0; b < B; ++b)
+      std::copy(q.begin() + (b * T + T - r) * W, q.begin() + (b + 1) * T * W,
+                qslab.begin() + (b * Tmax + T - r) * W);
+    const Tensor qs = Tensor::from_host(d, {B * Tmax * W}, qslab);
+    o.query_batch_stride = Tmax * W;
+    Tensor strided = Tensor::empty(d, {B, r, W});
+    attention_forward(Tensor(qs.storage(), qs.offset() + (T - r) * W, {B, r, W}, DType::f32), kcache, vcache,
+                      o, {}, strided, Tensor());
+    CHECK(strided.to_host() == got);
+    // A stride that would read past the buffer is refused.
+    const Tensor tail(qs.storage(), qs.offset() + (Tmax - r + 1) * W, {B, r, W}, DType::f32);
+    CHECK_THROWS_AS(attention_forward(tail, kcache, vcache, o, {}, strided, Tensor()), ShapeError);
   }
 }
 
@@ -309,4 +325,14 @@ TEST_CASE("attention rejects bad shapes and lengths with ShapeError", "[attentio
   CHECK_THROWS_AS(attention_forward(q, k, k, opt, {}, out, Tensor()), ShapeError);
   opt.key_lengths = Tensor::zeros(d, {2}, DType::i32);
   CHECK_NOTHROW(attention_forward(q, k, k, opt, {}, out, Tensor()));
+  // A query sentence stride is forward-only, and smaller than a sentence's rows it would overlap.
+  AttentionOptions strided = opt;
+  strided.query_batch_stride = 5 * 16 - 1;
+  CHECK_THROWS_AS(attention_forward(q, k, k, strided, {}, out, Tensor()), ShapeError);
+  strided.query_batch_stride = 5 * 16;
+  CHECK_NOTHROW(attention_forward(q, k, k, strided, {}, out, Tensor()));
+  Tensor lse = Tensor::zeros(d, {2, 2, 5});
+  CHECK_THROWS_AS(attention_backward(q, k, k, out, lse, out, strided, {}, Tensor::zeros(d, {2, 5, 16}), 0.0f,
+                                     Tensor(), 0.0f, Tensor(), 0.0f),
+                  ShapeError);
 }

@@ -132,11 +132,10 @@ TEST_CASE("linear: the residual and ReLU epilogue match the host, dresidual incl
     }
 }
 
-// A decoding step's keys and values (linear_into_caches): rows pos.. of each sentence's key and
-// value caches get x w_k^T + b_k and x w_v^T + b_v, every other row keeps its value; both in one
-// launch on gemm_nt_rows (at most 16 rows), through the transposed tiled kernel above that.
-TEST_CASE("linear_into_caches writes keys and values into the cache rows from pos in one launch",
-          "[linear]") {
+// A decoding step's queries, keys and values (linear_qkv_into_slab): rows pos.. of each
+// sentence's three slab parts get x w_p^T + b_p, every other row keeps its value; all three in
+// one launch on gemm_nt_rows (at most 16 rows), through the transposed tiled kernel above that.
+TEST_CASE("linear_qkv_into_slab writes q k and v into the slab rows from pos in one launch", "[linear]") {
   Device& d = test_device();
   const size_t L = 7, In = 11, Out = 9, pos = 2;
   struct Case {
@@ -147,43 +146,47 @@ TEST_CASE("linear_into_caches writes keys and values into the cache rows from po
     INFO("B=" << B << " T=" << T);
     HostRng rng(29 + B);
     const auto x = rng.uniform_vector(B * T * In);
-    // Weights, biases and caches each a pair in one buffer, as a layer holds them.
-    const KeyValue w = key_value_caches(d, {Out, In}), b = key_value_caches(d, {Out}),
-                   cache = key_value_caches(d, {B, L, Out});
-    std::vector<std::vector<float>> wv(2), bv(2), before(2);
-    for (size_t p = 0; p < 2; ++p) {
+    // Weights, biases and the slab each evenly spaced in one buffer, as a layer holds them.
+    const QueryKeyValue w = self_attention_slab(d, {Out, In}), b = self_attention_slab(d, {Out}),
+                        slab = self_attention_slab(d, {B, L, Out});
+    std::vector<std::vector<float>> wv(3), bv(3), before(3);
+    for (size_t p = 0; p < 3; ++p) {
       wv[p] = rng.uniform_vector(Out * In), bv[p] = rng.uniform_vector(Out);
       before[p] = rng.uniform_vector(B * L * Out);
     }
-    w.k.copy_from_host(wv[0]), w.v.copy_from_host(wv[1]), b.k.copy_from_host(bv[0]),
-        b.v.copy_from_host(bv[1]);
-    cache.k.copy_from_host(before[0]), cache.v.copy_from_host(before[1]);
+    const Tensor* parts[3][3] = {{&w.q, &b.q, &slab.q}, {&w.k, &b.k, &slab.k}, {&w.v, &b.v, &slab.v}};
+    for (size_t p = 0; p < 3; ++p)
+      parts[p][0]->copy_from_host(wv[p]), parts[p][1]->copy_from_host(bv[p]),
+          parts[p][2]->copy_from_host(before[p]);
     const uint64_t launches = d.counters().launches;
-    linear_into_caches(Var::constant(Tensor::from_host(d, {B, T, In}, x)), w, b, cache, pos);
+    const StepQueries q =
+        linear_qkv_into_slab(Var::constant(Tensor::from_host(d, {B, T, In}, x)), w, b, slab, pos);
     if (B * T <= 16) CHECK(d.counters().launches - launches == 1);
-    for (size_t p = 0; p < 2; ++p) {
+    CHECK(q.q.shape() == Shape{B, T, Out});
+    CHECK(q.q.offset() == slab.q.offset() + pos * Out);
+    CHECK(q.batch_stride == L * Out);
+    for (size_t p = 0; p < 3; ++p) {
       const auto y = host_linear(to_double(x), to_double(wv[p]), nullptr, B * T, In, Out);
       std::vector<double> want(before[p].begin(), before[p].end());
       for (size_t s = 0; s < B; ++s)
         for (size_t t = 0; t < T; ++t)
           for (size_t o = 0; o < Out; ++o)
             want[(s * L + pos + t) * Out + o] = y[(s * T + t) * Out + o] + bv[p][o];
-      CloseReport rep =
-          require_close((p ? cache.v : cache.k).to_host(), want, 1e-5, 1e-6, p ? "values" : "keys");
-      INFO(rep.message);
+      CloseReport rep = require_close(parts[p][2]->to_host(), want, 1e-5, 1e-6, "slab part");
+      INFO("part " << p << ": " << rep.message);
       CHECK(rep.ok);
     }
     const Var xv = Var::constant(Tensor::from_host(d, {B, T, In}, x));
-    CHECK_THROWS_AS(linear_into_caches(xv, w, b, cache, L - T + 1), ShapeError);
-    // A pair in two buffers, or in the wrong order, cannot be one launch: refused, not split.
+    CHECK_THROWS_AS(linear_qkv_into_slab(xv, w, b, slab, L - T + 1), ShapeError);
+    // Weights in two buffers, or out of order, cannot be one launch: refused, not split.
     const Tensor other = Tensor::from_host(d, {Out, In}, wv[1]);
     try {
-      linear_into_caches(xv, {w.k, other}, b, cache, pos);
-      FAIL("a weight pair in two buffers was accepted");
+      linear_qkv_into_slab(xv, {w.q, other, w.v}, b, slab, pos);
+      FAIL("weights in two buffers were accepted");
     } catch (const ShapeError& e) {
-      CHECK_THAT(e.what(), Catch::Contains("weights: the pair") && Catch::Contains("two buffers"));
+      CHECK_THAT(e.what(), Catch::Contains("weights: the 3 tensors") && Catch::Contains("evenly spaced"));
     }
-    CHECK_THROWS_AS(linear_into_caches(xv, w, b, {cache.v, cache.k}, pos), ShapeError);
+    CHECK_THROWS_AS(linear_qkv_into_slab(xv, w, b, {slab.q, slab.v, slab.k}, pos), ShapeError);
   }
 }
 
@@ -253,13 +256,16 @@ TEST_CASE("pre_norm defers to the products only when nothing records and the row
     CHECK(d.counters().launches - before == 1);
     const Var separate = linear(tape, layer_norm(tape, x, gain, beta), w, &b);
     CHECK(fused.value().to_host() == separate.value().to_host());
-    // Into key and value caches: rows pos.. of [2, 10, Out], the same bits.
-    const KeyValue wp = key_value_caches(d, {Out, In}), bp = key_value_caches(d, {Out});
-    wp.k.copy_from_host(w.value().to_host()), wp.v.copy_from_host(rng.uniform_vector(Out * In));
-    bp.k.copy_from_host(b.value().to_host()), bp.v.copy_from_host(rng.uniform_vector(Out));
-    const KeyValue c1 = key_value_caches(d, {2, 10, Out}), c2 = key_value_caches(d, {2, 10, Out});
-    linear_into_caches(deferred, wp, bp, c1, 1);
-    linear_into_caches(layer_norm(tape, x, gain, beta), wp, bp, c2, 1);
+    // Into a decoding slab: rows pos.. of [2, 10, Out], the same bits.
+    const QueryKeyValue wp = self_attention_slab(d, {Out, In}), bp = self_attention_slab(d, {Out});
+    wp.q.copy_from_host(w.value().to_host()), wp.k.copy_from_host(rng.uniform_vector(Out * In));
+    wp.v.copy_from_host(rng.uniform_vector(Out * In));
+    bp.q.copy_from_host(b.value().to_host()), bp.k.copy_from_host(rng.uniform_vector(Out));
+    bp.v.copy_from_host(rng.uniform_vector(Out));
+    const QueryKeyValue c1 = self_attention_slab(d, {2, 10, Out}), c2 = self_attention_slab(d, {2, 10, Out});
+    linear_qkv_into_slab(deferred, wp, bp, c1, 1);
+    linear_qkv_into_slab(layer_norm(tape, x, gain, beta), wp, bp, c2, 1);
+    CHECK(c1.q.to_host() == c2.q.to_host());
     CHECK(c1.k.to_host() == c2.k.to_host());
     CHECK(c1.v.to_host() == c2.v.to_host());
   }

@@ -205,35 +205,38 @@ TEST_CASE("grouped_linear's residual and ReLU epilogue match the host and finite
       }
 }
 
-// The experts' and the gating network's keys and values: at T = 1 (a decoding step) one launch
-// for groups and both projections, at T > 1 one per projection.
-TEST_CASE("grouped_linear_into_caches writes each group's keys and values into the cache rows from pos",
-          "[moe]") {
+// The experts' and the gating network's queries, keys and values: at T = 1 (a decoding step)
+// one launch for groups and the three projections, at T > 1 one per projection.
+TEST_CASE("grouped_linear_qkv_into_slab writes each group's q k and v into the slab rows from pos", "[moe]") {
   Device& d = test_device();
   const size_t G = 3, L = 5, in = 4, out = 6, pos = 3;
   struct Case {
     size_t B, T;
     uint64_t launches;  // 0: not counted (the tiled kernel's transposes)
   };
-  for (const Case c : {Case{2, 2, 2}, Case{4, 1, 1}, Case{20, 1, 0}}) {
+  for (const Case c : {Case{2, 2, 3}, Case{4, 1, 1}, Case{20, 1, 0}}) {
     const size_t B = c.B, T = c.T;
     INFO("B=" << B << " T=" << T);
     HostRng rng(31 + B);
     const auto x = rng.uniform_vector(B * T * G * in);
-    const KeyValue w = key_value_caches(d, {G, out, in}), b = key_value_caches(d, {G, out}),
-                   cache = key_value_caches(d, {B, L, G * out});
-    std::vector<std::vector<float>> wv(2), bv(2), before(2);
-    for (size_t p = 0; p < 2; ++p) {
+    const QueryKeyValue w = self_attention_slab(d, {G, out, in}), b = self_attention_slab(d, {G, out}),
+                        slab = self_attention_slab(d, {B, L, G * out});
+    std::vector<std::vector<float>> wv(3), bv(3), before(3);
+    for (size_t p = 0; p < 3; ++p) {
       wv[p] = rng.uniform_vector(G * out * in), bv[p] = rng.uniform_vector(G * out);
       before[p] = rng.uniform_vector(B * L * G * out);
     }
-    w.k.copy_from_host(wv[0]), w.v.copy_from_host(wv[1]), b.k.copy_from_host(bv[0]),
-        b.v.copy_from_host(bv[1]);
-    cache.k.copy_from_host(before[0]), cache.v.copy_from_host(before[1]);
+    const Tensor* parts[3][3] = {{&w.q, &b.q, &slab.q}, {&w.k, &b.k, &slab.k}, {&w.v, &b.v, &slab.v}};
+    for (size_t p = 0; p < 3; ++p)
+      parts[p][0]->copy_from_host(wv[p]), parts[p][1]->copy_from_host(bv[p]),
+          parts[p][2]->copy_from_host(before[p]);
     const uint64_t launches = d.counters().launches;
-    grouped_linear_into_caches(Var::constant(Tensor::from_host(d, {B, T, G * in}, x)), w, b, cache, pos);
+    const StepQueries q =
+        grouped_linear_qkv_into_slab(Var::constant(Tensor::from_host(d, {B, T, G * in}, x)), w, b, slab, pos);
     if (c.launches) CHECK(d.counters().launches - launches == c.launches);
-    for (size_t p = 0; p < 2; ++p) {
+    CHECK(q.q.offset() == slab.q.offset() + pos * G * out);
+    CHECK(q.batch_stride == L * G * out);
+    for (size_t p = 0; p < 3; ++p) {
       std::vector<double> want(before[p].begin(), before[p].end());
       for (size_t s = 0; s < B; ++s)
         for (size_t t = 0; t < T; ++t)
@@ -244,9 +247,8 @@ TEST_CASE("grouped_linear_into_caches writes each group's keys and values into t
                 z += (double)wv[p][(g * out + o) * in + i] * x[(s * T + t) * G * in + g * in + i];
               want[((s * L + pos + t) * G + g) * out + o] = z;
             }
-      CloseReport rep =
-          require_close((p ? cache.v : cache.k).to_host(), want, 1e-5, 1e-6, p ? "values" : "keys");
-      INFO(rep.message);
+      CloseReport rep = require_close(parts[p][2]->to_host(), want, 1e-5, 1e-6, "slab part");
+      INFO("part " << p << ": " << rep.message);
       CHECK(rep.ok);
     }
   }
@@ -1031,12 +1033,16 @@ TEST_CASE("grouped_pre_norm in the grouped products equals grouped_layer_norm th
   const Var xn = grouped_layer_norm(tape, x, gain, beta);
   CHECK(grouped_linear(tape, deferred, w, &b, false).value().to_host() ==
         grouped_linear(tape, xn, w, &b, false).value().to_host());
-  const KeyValue wp = key_value_caches(d, {G, out, in}), bp = key_value_caches(d, {G, out});
-  wp.k.copy_from_host(w.value().to_host()), wp.v.copy_from_host(rng.uniform_vector(G * out * in));
-  bp.k.copy_from_host(b.value().to_host()), bp.v.copy_from_host(rng.uniform_vector(G * out));
-  const KeyValue c1 = key_value_caches(d, {B, 5, G * out}), c2 = key_value_caches(d, {B, 5, G * out});
-  grouped_linear_into_caches(deferred, wp, bp, c1, 2);
-  grouped_linear_into_caches(xn, wp, bp, c2, 2);
+  const QueryKeyValue wp = self_attention_slab(d, {G, out, in}), bp = self_attention_slab(d, {G, out});
+  wp.q.copy_from_host(w.value().to_host()), wp.k.copy_from_host(rng.uniform_vector(G * out * in));
+  wp.v.copy_from_host(rng.uniform_vector(G * out * in));
+  bp.q.copy_from_host(b.value().to_host()), bp.k.copy_from_host(rng.uniform_vector(G * out));
+  bp.v.copy_from_host(rng.uniform_vector(G * out));
+  const QueryKeyValue c1 = self_attention_slab(d, {B, 5, G * out}),
+                      c2 = self_attention_slab(d, {B, 5, G * out});
+  grouped_linear_qkv_into_slab(deferred, wp, bp, c1, 2);
+  grouped_linear_qkv_into_slab(xn, wp, bp, c2, 2);
+  CHECK(c1.q.to_host() == c2.q.to_host());
   CHECK(c1.k.to_host() == c2.k.to_host());
   CHECK(c1.v.to_host() == c2.v.to_host());
   CHECK_THROWS_AS(linear(tape, deferred, Var::constant(Tensor::zeros(d, {out, G * in}))), ShapeError);
