@@ -15,8 +15,8 @@ namespace {
 // 16; at 32 rows 10-25% slower with the machine loaded, even (MOMP) or faster (PT) on a quiet
 // one. The limit is a tuning candidate (docs/tuning.md) once momp tune times decoding shapes.
 // A fused layer norm does not move it: at 32 rows with the norm fused, a batch-32 step had 16
-// launches fewer and ran about 20% slower on the AVX2 machine (docs/benchmarks.md, Decoding: keys
-// and values in one launch).
+// launches fewer and ran about 20% slower on the AVX2 machine (docs/benchmarks.md, Decoding:
+// queries, keys and values in one launch).
 constexpr size_t kNtRowsMax = 16, kNtRowBlock = 8;
 // gemm_nt_rows's LN_KMAX: a fused layer norm's rows live in SR * 1024 floats of local memory.
 constexpr size_t kLayerNormMaxK = 1024;
