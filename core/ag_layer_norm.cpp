@@ -22,8 +22,13 @@ Var layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float
 }
 
 bool defer_pre_norm(const Tape& tape, size_t rows, size_t cols) {
-  return !tape.recording() && rows > 0 && rows <= gemm_nt_rows_max() && cols > 0 &&
-         cols <= gemm_layer_norm_max_k();
+  // A decoding step's rows (its batch). More would be normalised again by each of a product's
+  // column work-groups (kernels/gemm.cl, LN), which the step's few rows make cheap.
+  constexpr size_t kMaxRows = 64;
+  if (tape.recording() || rows == 0 || rows > kMaxRows) return false;
+  GemmSpec linear;  // the products that read a pre-norm: Linears, x W^T
+  linear.m = rows, linear.n = 1, linear.k = cols, linear.trans_b = true;
+  return gemm_fuses_layer_norm(linear, tape.device().info());
 }
 
 PreNormed pre_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float eps) {

@@ -189,6 +189,7 @@ DeviceInfo query_info(cl_platform_id p, cl_device_id d) {
   info.compute_units = device_value<cl_uint>(d, CL_DEVICE_MAX_COMPUTE_UNITS);
   info.max_work_group = device_value<size_t>(d, CL_DEVICE_MAX_WORK_GROUP_SIZE);
   info.global_mem_bytes = device_value<cl_ulong>(d, CL_DEVICE_GLOBAL_MEM_SIZE);
+  info.local_mem_bytes = device_value<cl_ulong>(d, CL_DEVICE_LOCAL_MEM_SIZE);
   std::string ext = device_string(d, CL_DEVICE_EXTENSIONS);
   info.fp64 = ext.find("cl_khr_fp64") != std::string::npos;
   info.fp16 = ext.find("cl_khr_fp16") != std::string::npos;

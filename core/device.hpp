@@ -50,6 +50,7 @@ struct DeviceInfo {
   unsigned compute_units = 0;
   size_t max_work_group = 0;
   uint64_t global_mem_bytes = 0;
+  uint64_t local_mem_bytes = 0;  ///< per work-group (PoCL: 512 KB; OpenCL 1.2 promises 32 KB)
   bool fp64 = false, fp16 = false;
   /// The kernels' tuning for this device and where it came from (core/gemm_tuning.hpp).
   DeviceTuning tuning;

@@ -16,10 +16,23 @@ namespace {
 // one. The limit is a tuning candidate (docs/tuning.md) once momp tune times decoding shapes.
 // A fused layer norm does not move it: at 32 rows with the norm fused, a batch-32 step had 16
 // launches fewer and ran about 20% slower on the AVX2 machine (docs/benchmarks.md, Decoding:
-// queries, keys and values in one launch).
+// queries, keys and values in one launch). Above it the tiled kernel fuses the norm instead.
 constexpr size_t kNtRowsMax = 16, kNtRowBlock = 8;
+// Up to this many rows the tiled kernel walks the rows first (kernels/gemm.cl, ROWS): a
+// decoding step's batch. On the AVX2 machine a batch-32 PT T2P step's 32 x 2048 x 512 products
+// took 17% less device time that way, with their layer norm fused (docs/benchmarks.md,
+// Decoding: the layer norms at batch 32).
+constexpr size_t kRowsFirstMax = 64;
 // gemm_nt_rows's LN_KMAX: a fused layer norm's rows live in SR * 1024 floats of local memory.
 constexpr size_t kLayerNormMaxK = 1024;
+// gemm's LN_LOCAL: the floats of local memory that hold a work-group's rows of a fused layer
+// norm, all the device has up to 128 KB (a work-group of 4 blocks of 8 rows at K = 1024, the
+// tuned groups at the models' K <= 512), at least the 32 KB OpenCL 1.2 promises. Fewer would
+// shrink the tuned work-groups: PT T2P's K = 512 products at half the rows per group ran its
+// batch-32 step about 3% slower (docs/benchmarks.md, Decoding: the layer norms at batch 32).
+size_t layer_norm_local(const DeviceInfo& info) {
+  return std::max<size_t>(8192, std::min<uint64_t>(info.local_mem_bytes / 4, 32768));
+}
 
 // The GEMMs gemm_nt_rows runs: few rows times B^T.
 bool nt_rows(const GemmSpec& s) { return s.trans_b && !s.trans_a && s.m <= kNtRowsMax; }
@@ -117,10 +130,10 @@ void check_fits(const char* what, const Tensor& t, size_t rows, size_t cols, con
 
 }  // namespace
 
-size_t gemm_nt_rows_max() { return kNtRowsMax; }
-size_t gemm_layer_norm_max_k() { return kLayerNormMaxK; }
-
-bool gemm_fuses_layer_norm(const GemmSpec& s) { return nt_rows(s) && s.k > 0 && s.k <= kLayerNormMaxK; }
+bool gemm_fuses_layer_norm(const GemmSpec& s, const DeviceInfo& info) {
+  return !s.trans_a && s.k > 0 && s.k <= kLayerNormMaxK &&
+         (nt_rows(s) || (size_t)info.tuning.gemm.mr * s.k <= layer_norm_local(info));
+}
 
 void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Tensor& c, const Tensor& bias,
                   const Tensor& residual, const GemmLayerNorm* ln) {
@@ -136,11 +149,15 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
     check_fits("B", b, s.trans_b ? s.n : s.k, s.trans_b ? s.k : s.n, s.b, outer, inner);
   }
   check_fits("C", c, s.m, s.n, s.c, outer, inner);
+  const DeviceInfo& info = c.device().info();
+  const GemmTuning& tuning = info.tuning.gemm;
+  const size_t ln_local = layer_norm_local(info);
   if (ln) {
-    MOMP_REQUIRE(gemm_fuses_layer_norm(s), ShapeError,
-                 "gemm: a fused layer norm needs op(A) = A, op(B) = B^T, at most "
-                     << kNtRowsMax << " rows and 1 <= K <= " << kLayerNormMaxK << ", got M=" << s.m << " K="
-                     << s.k << (s.trans_a ? " trans_a" : "") << (s.trans_b ? "" : " without trans_b"));
+    MOMP_REQUIRE(gemm_fuses_layer_norm(s, info), ShapeError,
+                 "gemm: a fused layer norm needs op(A) = A and 1 <= K <= "
+                     << std::min(kLayerNormMaxK, ln_local / (size_t)tuning.mr) << " (K <= " << kLayerNormMaxK
+                     << " at most " << kNtRowsMax << " rows with op(B) = B^T), got M=" << s.m << " K=" << s.k
+                     << (s.trans_a ? " trans_a" : "") << (s.trans_b ? "" : " without trans_b"));
     MOMP_REQUIRE(ln->eps >= 0, ShapeError, "gemm: layer norm eps " << ln->eps << " is negative");
     const GemmOperand ln_op{s.k, ln->stride_outer, ln->stride_inner};
     check_fits("layer norm gain", ln->gain, 1, s.k, ln_op, outer, inner);
@@ -156,6 +173,8 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   const Tensor& r_t = residual.defined() ? residual : c;
   const GemmOperand& r_op = residual.defined() ? s.r : s.c;
   const Tensor& bias_t = bias.defined() ? bias : c;  // any valid buffer when there is no bias
+  const Tensor& ln_gain = ln ? ln->gain : c;         // and when there is no layer norm
+  const Tensor& ln_bias = ln ? ln->bias : c;
 
   Device& dev = c.device();
   const size_t batches = outer * inner;
@@ -174,8 +193,6 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   // Few rows times B^T (a decoding step's Linear layers): dot products along k, no transpose.
   if (nt_rows(s)) {
     label(ln ? "gemm_nt_rows+layer_norm" : "gemm_nt_rows");
-    const Tensor& ln_gain = ln ? ln->gain : c;  // any valid buffer when there is no layer norm
-    const Tensor& ln_bias = ln ? ln->bias : c;
     dev.kernel("gemm", "gemm_nt_rows", ln ? KernelOptions().def("LN", 1L) : KernelOptions())
         .launch(Range(s.n, (s.m + kNtRowBlock - 1) / kNtRowBlock, batches),
                 Range(std::min<size_t>(64, round_up_pow2(s.n)), 1, 1), (unsigned)s.m, (unsigned)s.n,
@@ -221,7 +238,6 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
     }
   }
 
-  const GemmTuning& tuning = dev.info().tuning.gemm;
   const size_t kc = k_block(tuning, s.trans_a, s.k);
   const GemmVariant v = choose_variant(tuning, s.m, s.n, kc > 0);
   KernelOptions opts;
@@ -232,19 +248,40 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
       .def("EDGE", v.edge ? 1 : 0)
       .def("NARROW", v.narrow ? 1 : 0)
       .def("KC", (long)kc);
+  // Few rows (a decoding step's Linears above gemm_nt_rows's 16) walk the rows first
+  // (kernels/gemm.cl, ROWS), and so does a fused layer norm, whose rows a group holds.
+  const bool rows_first = !s.trans_a && kc == 0 && (ln || s.m <= kRowsFirstMax);
+  opts.def("ROWS", rows_first ? 1 : 0);
+  if (ln) opts.def("LN", 1L).def("LN_LOCAL", (long)ln_local);
   Kernel k = dev.kernel("gemm", "gemm", opts);
-  label("gemm");
+  label(ln ? "gemm+layer_norm" : "gemm");
   const size_t col_blocks = (s.n + 16 * v.nv - 1) / (16 * v.nv);
   const size_t row_blocks = (s.m + v.mr - 1) / v.mr;
-  k.launch(Range(col_blocks, row_blocks, batches),
-           gemm_local(tuning, col_blocks, row_blocks, kc > 0, std::max(1u, dev.info().compute_units),
-                      dev.info().max_work_group),
-           (unsigned)s.m, (unsigned)s.n, (unsigned)s.k, s.alpha, s.beta, (unsigned)inner, a, (uint64_t)s.a.ld,
-           (uint64_t)s.a.stride_outer, (uint64_t)s.a.stride_inner, b_used, (uint64_t)b_op.ld,
-           (uint64_t)b_op.stride_outer, (uint64_t)b_op.stride_inner, c, (uint64_t)s.c.ld,
+  Range global(col_blocks, row_blocks, batches);
+  Range local = gemm_local(tuning, col_blocks, row_blocks, kc > 0, std::max(1u, dev.info().compute_units),
+                           dev.info().max_work_group);
+  if (rows_first) {
+    // A group takes every row block (for a fused layer norm, all that fit in LN_LOCAL floats:
+    // gemm_fuses_layer_norm guarantees one) and the column blocks of a matrix, split only
+    // as far as the compute units need groups, within the device's group limit: each column
+    // block of B is read once, and each row normalised about once per matrix.
+    const size_t units = std::max(1u, dev.info().compute_units);
+    const size_t max_group = std::max<size_t>(1, dev.info().max_work_group);
+    size_t l0 = std::min(row_blocks, max_group);
+    if (ln) l0 = std::max<size_t>(1, std::min(l0, ln_local / (v.mr * s.k)));
+    const size_t splits = (units + batches - 1) / batches;
+    size_t l1 = (col_blocks + splits - 1) / splits;
+    while (l1 > 1 && l0 * l1 > max_group) l1 = (l1 + 1) / 2;
+    global = Range(row_blocks, col_blocks, batches);
+    local = Range(l0, l1, 1);
+  }
+  k.launch(global, local, (unsigned)s.m, (unsigned)s.n, (unsigned)s.k, s.alpha, s.beta, (unsigned)inner, a,
+           (uint64_t)s.a.ld, (uint64_t)s.a.stride_outer, (uint64_t)s.a.stride_inner, b_used,
+           (uint64_t)b_op.ld, (uint64_t)b_op.stride_outer, (uint64_t)b_op.stride_inner, c, (uint64_t)s.c.ld,
            (uint64_t)s.c.stride_outer, (uint64_t)s.c.stride_inner, (unsigned)(bias.defined() ? 1 : 0), bias_t,
            (uint64_t)s.bias.stride_outer, (uint64_t)s.bias.stride_inner, r_t, (uint64_t)r_op.ld,
-           (uint64_t)r_op.stride_outer, (uint64_t)r_op.stride_inner, (unsigned)s.relu);
+           (uint64_t)r_op.stride_outer, (uint64_t)r_op.stride_inner, (unsigned)s.relu, ln_gain, ln_bias,
+           (uint64_t)(ln ? ln->stride_outer : 0), (uint64_t)(ln ? ln->stride_inner : 0), ln ? ln->eps : 0.0f);
 }
 
 GemmStack gemm_stack(const std::vector<Tensor>& parts, size_t start, const std::string& name) {

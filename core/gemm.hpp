@@ -71,12 +71,11 @@ struct GemmLayerNorm {
   float eps = 0.0f;  ///< the layer norm's own (kLayerNormEps for the model's)
 };
 
-/// Whether `spec` takes a GemmLayerNorm: op(A) = A, op(B) = B^T, few rows (the decoding step's
-/// Linears, gemm_nt_rows in kernels/gemm.cl: at most gemm_nt_rows_max()) and rows of at most
-/// gemm_layer_norm_max_k() (normalised in local memory).
-bool gemm_fuses_layer_norm(const GemmSpec& spec);
-size_t gemm_nt_rows_max();
-size_t gemm_layer_norm_max_k();
+/// Whether `spec` takes a GemmLayerNorm on this device: op(A) = A and rows short enough to
+/// normalise in local memory (K <= 1024; above gemm_nt_rows's 16 rows, as in a decoding step at
+/// batch 32, also one register block of rows, K times the tuning's MR, in the local memory the
+/// tiled kernel takes: up to 128 KB).
+bool gemm_fuses_layer_norm(const GemmSpec& spec, const DeviceInfo& info);
 
 /// The general form: sizes, transposes and strides from `spec`; `bias` optional (undefined for
 /// none); `residual` optional: beta scales it (layout spec.r) instead of C, so C = residual +

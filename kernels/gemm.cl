@@ -18,6 +18,13 @@
 //             (overlapping its neighbour) and stores only its own elements
 //   NARROW 1 when N < 16*NV (with EDGE): B is read with clamped scalar loads
 //   KC     0, or k-block size: a barrier after every KC steps keeps a work-group in step
+//   ROWS   1: dimension 0 walks row blocks and dimension 1 column blocks (few rows, TA 0: a
+//          decoding step's Linears at more rows than gemm_nt_rows takes): a work-group holds
+//          every row and consecutive items share a column block of B from L1, so B (the
+//          weights) is read from memory once per product, not once per group of rows
+//   LN     1: A's rows are layer-normalised first (a decoding step's pre-norm Linear), once
+//          per work-group into local memory; TA 0 only, and in gemm implies ROWS (a group
+//          holds the rows it normalises)
 // op(B) is always B stored [K, N] (row stride ldb); the host transposes B for trans_b, except
 // for few rows of A, which gemm_nt_rows below multiplies without the transpose.
 // A GPU wants a different shape: float4 vectors, 16x16 work-groups and A/B tiles in __local
@@ -47,11 +54,26 @@
 #ifndef KC
 #define KC 0
 #endif
+#ifndef LN
+#define LN 0
+#endif
+#ifndef ROWS
+#define ROWS 0
+#endif
+#if LN && TA
+#error "a fused layer norm normalises rows of A stored [M, K] (TA 0)"
+#endif
+// Floats of local memory a fused layer norm's rows take in gemm (set by core/gemm.cpp from the
+// device's local memory); the host keeps a work-group's rows times K within it.
+#ifndef LN_LOCAL
+#define LN_LOCAL 8192
+#endif
 
 #define NR (16 * NV)
 
-// Work-item (x, y, z): columns [x*NR, x*NR + NR), rows [y*MR, y*MR + MR), batch matrix z.
-// Strides are in elements; so/si are the outer/inner batch strides of each operand.
+// Work-item (x, y, z): columns [x*NR, x*NR + NR), rows [y*MR, y*MR + MR), batch matrix z
+// ((y, x, z) with ROWS). Strides are in elements; so/si are the outer/inner batch strides of each
+// operand.
 __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, const float beta,
                    const uint inner_count,
                    CTENSOR(float, a), const ulong lda, const ulong a_so, const ulong a_si,
@@ -59,9 +81,35 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
                    TENSOR(float, c), const ulong ldc, const ulong c_so, const ulong c_si,
                    const uint has_bias, CTENSOR(float, bias), const ulong bias_so,
                    const ulong bias_si, CTENSOR(float, r), const ulong ldr, const ulong r_so,
-                   const ulong r_si, const uint relu) {
-  const uint n0 = get_global_id(0) * NR;
-  const uint m0 = get_global_id(1) * MR;
+                   const ulong r_si, const uint relu, CTENSOR(float, ln_gain), CTENSOR(float, ln_bias),
+                   const ulong ln_so, const ulong ln_si, const float ln_eps) {
+#if ROWS || LN
+#define ROW_DIM 0
+#define COL_DIM 1
+#else
+#define ROW_DIM 1
+#define COL_DIM 0
+#endif
+#if LN
+  // The rows [lo, hi) that this work-group's items read (the edge block shifted back as
+  // below), normalised once into local memory by its first item: the same bits as a layer
+  // norm launch (kernels/layer_norm.h); every item then reads A from there, at row stride K.
+  // First, before anything else, so that no value but lo lives across the barrier (PoCL keeps
+  // such values per work-item in memory).
+  __local float xn[LN_LOCAL];
+  const uint g_m0 = get_group_id(ROW_DIM) * get_local_size(ROW_DIM) * MR;
+  const uint lo = M >= MR ? min(g_m0, M - MR) : 0;
+  if (get_local_id(0) == 0 && get_local_id(1) == 0) {
+    const uint hi = min(M, g_m0 + (uint)get_local_size(ROW_DIM) * MR);
+    const ulong zo = get_global_id(2) / inner_count, zi = get_global_id(2) % inner_count;
+    layer_norm_rows_local(AT(a) + zo * a_so + zi * a_si + (ulong)lo * lda, lda, hi - lo, K,
+                          AT(ln_gain) + zo * ln_so + zi * ln_si, AT(ln_bias) + zo * ln_so + zi * ln_si,
+                          ln_eps, xn);
+  }
+  barrier(CLK_LOCAL_MEM_FENCE);
+#endif
+  const uint n0 = get_global_id(COL_DIM) * NR;
+  const uint m0 = get_global_id(ROW_DIM) * MR;
 #if KC
   // Work-items past the matrix still reach every barrier; they compute nothing.
   const bool active = n0 < N && m0 < M;
@@ -81,11 +129,19 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
 #endif
 
   __global const float* B = AT(b) + zo * b_so + zi * b_si + ne;
+#if LN
+#define A_SPACE __local
+#define A_LD K
+  __local const float* A = xn + (me - lo) * K;
+#else
+#define A_SPACE __global
+#define A_LD lda
+#endif
   // A starts at row `me`; aoff[r] is the offset of row me + r from there (clamped when M < MR,
-  // so every load stays inside the matrix): r * lda for TA 0, r for TA 1.
+  // so every load stays inside the matrix): r * lda (K for LN) for TA 0, r for TA 1.
 #if TA
   __global const float* A = AT(a) + zo * a_so + zi * a_si + me;
-#else
+#elif !LN
   __global const float* A = AT(a) + zo * a_so + zi * a_si + (ulong)me * lda;
 #endif
   ulong aoff[MR];
@@ -99,11 +155,11 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
 #if TA
     aoff[r] = dr;
 #else
-    aoff[r] = dr * lda;
+    aoff[r] = dr * A_LD;
 #endif
   }
 #if !TA
-  __global const float* ar[MR];
+  A_SPACE const float* ar[MR];
 #pragma unroll
   for (int r = 0; r < MR; ++r) ar[r] = A + aoff[r];
 #endif
@@ -267,22 +323,9 @@ __kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float
   // formula (kernels/layer_norm.h): each normalised element, and so the product, has the bits a
   // separate layer norm launch would have given.
   __local float xn[SR * LN_KMAX];
-  if (get_local_id(0) == 0) {
-    __global const float* lg = AT(ln_gain) + zo * ln_so + zi * ln_si;
-    __global const float* lb = AT(ln_bias) + zo * ln_so + zi * ln_si;
-    const uint kv = K / VW * VW;
-    for (uint r = 0; r < rows; ++r) {
-      __global const float* xr = A + (ulong)r * lda;
-      const float2 stats = layer_norm_stats(xr, K, ln_eps);
-      const float m = stats.x, rs = stats.y;
-      __local float* out = xn + r * K;
-      for (uint k = 0; k < kv; k += VW) {
-        const floatV h = (vloadV(0, xr + k) - m) * rs;
-        vstoreV(h * vloadV(0, lg + k) + vloadV(0, lb + k), 0, out + k);
-      }
-      for (uint k = kv; k < K; ++k) out[k] = (xr[k] - m) * rs * lg[k] + lb[k];
-    }
-  }
+  if (get_local_id(0) == 0)
+    layer_norm_rows_local(A, lda, rows, K, AT(ln_gain) + zo * ln_so + zi * ln_si,
+                          AT(ln_bias) + zo * ln_so + zi * ln_si, ln_eps, xn);
   barrier(CLK_LOCAL_MEM_FENCE);
   if (n >= N) return;
 #define A_VEC(r, k) vload16(0, xn + (r) * K + (k))

@@ -10,6 +10,7 @@
 using namespace momp;
 
 MOMP_OPCASE_TEST("gemm")
+MOMP_OPCASE_TEST("gemm_layer_norm")
 MOMP_OPCASE_TEST("gemm_batched")
 MOMP_OPCASE_TEST("bias_grad")
 MOMP_OPCASE_TEST("column_dot")
@@ -192,13 +193,16 @@ TEST_CASE("FrozenWeights transposes a held weight once per scope", "[gemm]") {
 // A decoding step's pre-norm Linear in one launch (GemmLayerNorm): per group g of G, rows of x
 // [M, G * K] normalised with gain/bias [G, K], times w_g [N, K]^T, plus bias and a residual.
 // Against a host reference in double, and bit for bit against the layer norm kernel then the
-// same GEMM, at rows that fill one row block, several, and a K with tails of 8 and 32.
+// same GEMM, at rows that fill one row block, several, and a K with tails of 8 and 32; above 16
+// rows (the tiled kernel, as a decoding step at batch 32) with rows that fill their register
+// blocks and rows that end in a shifted one, the launch's work-groups several.
 TEST_CASE("gemm with a fused layer norm equals layer_norm then gemm bit for bit", "[gemm]") {
   Device& d = test::test_device();
   struct Shape3 {
     size_t m, k, n, groups;
   };
-  for (const Shape3 sh : {Shape3{1, 128, 37, 1}, Shape3{7, 37, 20, 3}, Shape3{16, 300, 5, 2}}) {
+  for (const Shape3 sh : {Shape3{1, 128, 37, 1}, Shape3{7, 37, 20, 3}, Shape3{16, 300, 5, 2},
+                          Shape3{48, 256, 100, 1}, Shape3{33, 37, 20, 3}, Shape3{61, 300, 70, 2}}) {
     const size_t M = sh.m, K = sh.k, N = sh.n, G = sh.groups;
     INFO("M=" << M << " K=" << K << " N=" << N << " G=" << G);
     HostRng rng(M * 1000 + K);
@@ -216,18 +220,23 @@ TEST_CASE("gemm with a fused layer norm equals layer_norm then gemm bit for bit"
     s.b = {K, N * K, 0};
     s.c = s.r = {G * N, N, 0};
     s.bias = {0, N, 0};
-    REQUIRE(gemm_fuses_layer_norm(s));
+    REQUIRE(gemm_fuses_layer_norm(s, d.info()));
     const GemmLayerNorm ln{gt, bt, K, 0, eps};
     Tensor fused = Tensor::zeros(d, {M, G * N});
-    const uint64_t launches = d.counters().launches;
+    uint64_t launches = d.counters().launches;
     gemm_strided(s, xt, wt, fused, biast, rt, &ln);
-    CHECK(d.counters().launches - launches == 1);
+    const uint64_t fused_launches = d.counters().launches - launches;
 
     Tensor xn = Tensor::zeros(d, {M, G * K}), mean = Tensor::zeros(d, {M * G}),
            rstd = Tensor::zeros(d, {M * G});
     layer_norm_grouped(xt.view({M * G, K}), gt, bt, eps, xn.view({M * G, K}), mean, rstd, Tensor());
     Tensor separate = Tensor::zeros(d, {M, G * N});
+    launches = d.counters().launches;
     gemm_strided(s, xn, wt, separate, biast, rt);
+    // The norm adds no launch: the product alone, plus B's transpose above 16 rows (which a
+    // decode's frozen weights make once per decode).
+    CHECK(fused_launches == d.counters().launches - launches);
+    CHECK(fused_launches == (M <= 16 ? 1u : 2u));
     const std::vector<float> got = fused.to_host();
     CHECK(got == separate.to_host());
 
@@ -265,8 +274,9 @@ TEST_CASE("gemm refuses a fused layer norm it cannot run and says why", "[gemm]"
     const GemmLayerNorm ln{g, bias, 0, 0, 1e-6f};
     gemm_strided(s, x, w, c, Tensor(), Tensor(), &ln);
   };
-  require_shape_error([&] { run(17, K, false, gain); }, {"fused layer norm", "M=17"});
+  require_shape_error([&] { run(17, 1025, false, gain); }, {"fused layer norm", "M=17", "K=1025"});
   require_shape_error([&] { run(16, K, true, gain); }, {"fused layer norm", "trans_a"});
+  require_shape_error([&] { run(40, K, true, gain); }, {"fused layer norm", "trans_a"});
   require_shape_error([&] { run(4, 1025, false, gain); }, {"fused layer norm", "K=1025"});
   require_shape_error([&] { run(4, K, false, filled(d, {K - 1}, 7)); }, {"layer norm gain"});
 }

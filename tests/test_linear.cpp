@@ -1,6 +1,7 @@
 // The Linear op (core/ag_linear.hpp): finite-difference checks of dx, dw and db through a
 // random projection of y, a weight used twice (its gradient accumulates), no bias, and shapes.
 #include <catch2/catch.hpp>
+#include <utility>
 
 #include "core/ag_linear.hpp"
 #include "core/ag_ops.hpp"
@@ -246,14 +247,17 @@ TEST_CASE("pre_norm defers to the products only when nothing records and the row
   CHECK_FALSE(pre_norm(recording, x_of(2, 3), gain, beta).norm);
   Tape tape(d);
   tape.set_recording(false);
-  CHECK_FALSE(pre_norm(tape, x_of(17, 1), gain, beta).norm);  // above gemm_nt_rows's 16 rows
-  for (const size_t T : {size_t(1), size_t(8)}) {
-    const Var x = x_of(2, T);
+  CHECK_FALSE(pre_norm(tape, x_of(65, 1), gain, beta).norm);  // above a decoding batch of 64
+  // gemm_nt_rows at 2 and 16 rows, the tiled kernel at 40 (after B's transpose, which a
+  // decode's frozen weights make once per decode).
+  for (const auto& [B, T] : {std::pair<size_t, size_t>{2, 1}, {2, 8}, {5, 8}}) {
+    INFO("B=" << B << " T=" << T);
+    const Var x = x_of(B, T);
     const PreNormed deferred = pre_norm(tape, x, gain, beta);
     REQUIRE(deferred.norm);
     const uint64_t before = d.counters().launches;
     const Var fused = linear(tape, deferred, w, &b);
-    CHECK(d.counters().launches - before == 1);
+    CHECK(d.counters().launches - before == (B * T <= 16 ? 1u : 2u));
     const Var separate = linear(tape, layer_norm(tape, x, gain, beta), w, &b);
     CHECK(fused.value().to_host() == separate.value().to_host());
     // Into a decoding slab: rows pos.. of [2, 10, Out], the same bits.
@@ -262,7 +266,7 @@ TEST_CASE("pre_norm defers to the products only when nothing records and the row
     wp.v.copy_from_host(rng.uniform_vector(Out * In));
     bp.q.copy_from_host(b.value().to_host()), bp.k.copy_from_host(rng.uniform_vector(Out));
     bp.v.copy_from_host(rng.uniform_vector(Out));
-    const QueryKeyValue c1 = self_attention_slab(d, {2, 10, Out}), c2 = self_attention_slab(d, {2, 10, Out});
+    const QueryKeyValue c1 = self_attention_slab(d, {B, 10, Out}), c2 = self_attention_slab(d, {B, 10, Out});
     linear_qkv_into_slab(deferred, wp, bp, c1, 1);
     linear_qkv_into_slab(layer_norm(tape, x, gain, beta), wp, bp, c2, 1);
     CHECK(c1.q.to_host() == c2.q.to_host());

@@ -85,9 +85,8 @@ TEST_CASE("cached decoding equals full-prefix recomputation for every pose head"
 
 // Above 16 rows a step's Linears run the tiled GEMM on transposed weights; the decode's frozen
 // weights (core/gemm.hpp) transpose each weight once, so no step after the first transposes,
-// and it launches as many kernels as a step at 2 rows but for the layer norms (at 2 rows each
-// pre-norm runs inside its GEMMs: core/ag_layer_norm.hpp, pre_norm). The frames still equal the
-// full-prefix recomputation's.
+// and it launches as many kernels as a step at 2 rows, its pre-norms inside its GEMMs at both
+// (core/ag_layer_norm.hpp, pre_norm). The frames still equal the full-prefix recomputation's.
 TEST_CASE("cached decoding at 20 sentences transposes each weight once per decode", "[decode][moe]") {
   Device& d = test_device();
   auto root = ConfigNode::load_string(tiny_momp_yaml("blend"), "tiny.yaml");
@@ -123,11 +122,14 @@ TEST_CASE("cached decoding at 20 sentences transposes each weight once per decod
     }
     return launches;
   };
-  auto all_but_layer_norms = [](const std::map<std::string, int64_t>& launches) {
+  auto total = [](const std::map<std::string, int64_t>& launches) {
     int64_t n = 0;
-    for (const auto& [what, count] : launches)
-      if (what != "layer_norm_forward") n += count;
+    for (const auto& kv : launches) n += kv.second;
     return n;
+  };
+  auto norms = [](const std::map<std::string, int64_t>& launches) {
+    auto it = launches.find("layer_norm_forward");
+    return it == launches.end() ? int64_t(0) : it->second;
   };
   const uint64_t per_step_2 = loop_launches(2, 6) / 6;
   CHECK(loop_launches(2, 6) == 6 * per_step_2);
@@ -136,10 +138,9 @@ TEST_CASE("cached decoding at 20 sentences transposes each weight once per decod
     INFO(what);
     CHECK((what.rfind("transpose", 0) != 0 || count == 0));
   }
-  CHECK(all_but_layer_norms(at_20) == all_but_layer_norms(at_2));
-  const int64_t norms_2 = at_2.count("layer_norm_forward") ? at_2.at("layer_norm_forward") : 0;
-  REQUIRE(at_20.count("layer_norm_forward"));
-  CHECK(at_20.at("layer_norm_forward") > norms_2);  // above 16 rows the pre-norms run on their own
+  CHECK(total(at_20) == total(at_2));
+  CHECK(norms(at_20) == norms(at_2));
+  CHECK(total(at_2) > 0);
 
   const ModelBatch batch = batch_of(20, 5);
   std::unique_ptr<StepModel> cached = model.step_model(run);

@@ -1,4 +1,5 @@
 // Op cases of core/gemm.hpp: "gemm" (every transpose, beta 0 and 0.5, with and without bias),
+// "gemm_layer_norm" (a pre-norm Linear in one launch, against the layer norm then the GEMM),
 // "gemm_batched" (3-D batches, a shared B, per-batch bias, attention-head strides) and
 // "bias_grad". Test scope: sizes on and around the 8 x 32 register block (1, 7, 31, 32, 33, 63,
 // 64, 65, 151 ...). Bench scope: the Linear layers of the paper's models at M = 2048 and 4096
@@ -8,6 +9,7 @@
 #include <cmath>
 
 #include "core/gemm.hpp"
+#include "core/layer_norm.hpp"
 #include "tests/support/opcase.hpp"
 #include "tests/support/openblas_peer.hpp"
 
@@ -421,8 +423,118 @@ std::vector<std::unique_ptr<OpCase>> make_column_sums(CaseScope scope, bool with
   return cases;
 }
 
+// ---- gemm_layer_norm ----
+
+// A pre-norm Linear in a decoding step: y = layer_norm(x) W^T + bias, x [M, K], in one launch
+// (GemmLayerNorm: gemm_nt_rows up to 16 rows, the tiled kernel above). Its peer is what the
+// launch replaces: the layer norm kernel, then the same GEMM, both timed to their finish, so
+// the bench's ratio is the fused launch's speed-up on this device. W is stored [N, K] (tb 1, as
+// gemm_nt_rows reads it) or already transposed, [K, N] (tb 0: a decode's frozen weights, which
+// the tiled kernel reads, core/gemm.hpp).
+class GemmLayerNormCase : public OpCase {
+ public:
+  GemmLayerNormCase(size_t m, size_t n, size_t k, bool tb) : m_(m), n_(n), k_(k), tb_(tb) {}
+  std::string params() const override {
+    return "M=" + std::to_string(m_) + ",N=" + std::to_string(n_) + ",K=" + std::to_string(k_) +
+           ",tb=" + flag(tb_);
+  }
+  void setup(Device& d) override {
+    HostRng rng(m_ * 7919 + n_ * 31 + k_ + tb_);
+    x_ = rng.uniform_vector(m_ * k_, -2.0, 3.0);
+    gain_ = rng.uniform_vector(k_, 0.5, 1.5);
+    beta_ = rng.uniform_vector(k_);
+    w_ = rng.uniform_vector(n_ * k_);
+    bias_ = rng.uniform_vector(n_);
+    x_t_ = Tensor::from_host(d, {m_, k_}, x_);
+    gain_t_ = Tensor::from_host(d, {k_}, gain_);
+    beta_t_ = Tensor::from_host(d, {k_}, beta_);
+    w_t_ = Tensor::from_host(d, tb_ ? Shape{n_, k_} : Shape{k_, n_}, w_);
+    bias_t_ = Tensor::from_host(d, {n_}, bias_);
+    y_ = GuardedTensor(d, {m_, n_});
+    xn_ = Tensor::empty(d, {m_, k_});
+    mean_ = Tensor::empty(d, {m_});
+    rstd_ = Tensor::empty(d, {m_});
+    peer_y_ = Tensor::empty(d, {m_, n_});
+    spec_.m = m_, spec_.n = n_, spec_.k = k_, spec_.trans_b = tb_;
+    spec_.a = {k_, 0, 0}, spec_.b = {tb_ ? k_ : n_, 0, 0}, spec_.c = {n_, 0, 0};
+  }
+  void run() override {
+    const GemmLayerNorm ln{gain_t_, beta_t_, 0, 0, kEps};
+    gemm_strided(spec_, x_t_, w_t_, y_, bias_t_, Tensor(), &ln);
+  }
+  CloseReport check() override {
+    std::vector<double> want(m_ * n_), xn(k_);
+    for (size_t i = 0; i < m_; ++i) {
+      const float* row = &x_[i * k_];
+      double mu = 0, var = 0;
+      for (size_t p = 0; p < k_; ++p) mu += row[p];
+      mu /= (double)k_;
+      for (size_t p = 0; p < k_; ++p) var += (row[p] - mu) * (row[p] - mu);
+      const double rs = 1.0 / std::sqrt(var / (double)k_ + kEps);
+      for (size_t p = 0; p < k_; ++p) xn[p] = (row[p] - mu) * rs * gain_[p] + beta_[p];
+      for (size_t j = 0; j < n_; ++j) {
+        double sum = bias_[j];
+        for (size_t p = 0; p < k_; ++p) sum += xn[p] * (tb_ ? w_[j * k_ + p] : w_[p * n_ + j]);
+        want[i * n_ + j] = sum;
+      }
+    }
+    // The normalised rows are O(3) and carry the layer norm's float error (~K ulp, its own op
+    // case's 1e-5), which the K-term product sums: 1e-4 relative and absolute covers K = 512.
+    return merge({require_close(y_.tensor().to_host(), want, 1e-4, 1e-4, "y"), y_.check_guards("y")});
+  }
+  double flops() const override { return 2.0 * m_ * n_ * k_; }
+  double bytes() const override { return 4.0 * (m_ * k_ + n_ * k_ + m_ * n_); }
+  std::string peer_name() const override { return "layer_norm+gemm"; }
+  void run_peer() override {
+    layer_norm(x_t_, gain_t_, beta_t_, kEps, xn_, mean_, rstd_);
+    gemm_strided(spec_, xn_, w_t_, peer_y_, bias_t_);
+    x_t_.device().finish();
+  }
+
+ private:
+  static constexpr float kEps = 1e-5f;
+  size_t m_, n_, k_;
+  bool tb_;
+  GemmSpec spec_;
+  std::vector<float> x_, gain_, beta_, w_, bias_;
+  Tensor x_t_, gain_t_, beta_t_, w_t_, bias_t_, xn_, mean_, rstd_, peer_y_;
+  GuardedTensor y_;
+};
+
+std::vector<std::unique_ptr<OpCase>> make_gemm_layer_norm(CaseScope scope) {
+  std::vector<std::unique_ptr<OpCase>> cases;
+  if (scope == CaseScope::test) {
+    // gemm_nt_rows (tb 1 up to 16 rows) and the tiled kernel (tb 0, and tb 1 above 16 rows):
+    // one row, a partial row block, rows ending in a shifted block, several work-groups of
+    // rows; K with vector tails.
+    for (const Mnk& s : std::vector<Mnk>{{1, 20, 37},
+                                         {9, 33, 100},
+                                         {16, 17, 256},
+                                         {17, 20, 37},
+                                         {33, 100, 256},
+                                         {64, 40, 300},
+                                         {100, 65, 129}})
+      for (bool tb : {false, true}) cases.push_back(std::make_unique<GemmLayerNormCase>(s.m, s.n, s.k, tb));
+    return cases;
+  }
+  // The pre-norm Linears of a decoding step (in -> out; docs/model.md): T2P's d 256 (q and the
+  // cross-attention query, FF 512 and 1024, the experts' input), the experts' and the gating's
+  // d 128 (q, FF 512, the pose output), PT's d 512 (q, FF 2048); at batch 32 on frozen weights
+  // and at batch 8 through gemm_nt_rows.
+  const std::vector<std::pair<size_t, size_t>> linears = {{256, 256}, {256, 512}, {256, 1024}, {128, 128},
+                                                          {128, 512}, {128, 151}, {512, 512},  {512, 2048}};
+  for (auto [in, out] : linears) {
+    cases.push_back(std::make_unique<GemmLayerNormCase>(32, out, in, false));
+    cases.push_back(std::make_unique<GemmLayerNormCase>(8, out, in, true));
+  }
+  return cases;
+}
+
 MOMP_REGISTER(OpCaseFamily, "gemm",
               OpCaseFamily{"C = alpha op(A) op(B) + beta C (+ bias), every transpose", make_gemm});
+MOMP_REGISTER(OpCaseFamily, "gemm_layer_norm",
+              OpCaseFamily{"y = layer_norm(x) W^T + bias in one launch (a decoding step's pre-norm Linear)",
+                           make_gemm_layer_norm});
 MOMP_REGISTER(OpCaseFamily, "gemm_batched",
               OpCaseFamily{"batched GEMM: 3-D, shared B, per-batch bias, attention heads",
                            make_gemm_batched});
