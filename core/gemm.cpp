@@ -262,14 +262,16 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
                            dev.info().max_work_group);
   if (rows_first) {
     // A group takes every row block (for a fused layer norm, all that fit in LN_LOCAL floats:
-    // gemm_fuses_layer_norm guarantees one) and the column blocks of a matrix, split only
-    // as far as the compute units need groups, within the device's group limit: each column
-    // block of B is read once, and each row normalised about once per matrix.
+    // gemm_fuses_layer_norm guarantees one) and the column blocks of a matrix, split only as
+    // far as the compute units need groups to share evenly (3 matrices on 2 units: 2 splits,
+    // 6 groups), within the device's group limit: each column block of B is read once, and
+    // each row normalised about once per matrix.
     const size_t units = std::max(1u, dev.info().compute_units);
     const size_t max_group = std::max<size_t>(1, dev.info().max_work_group);
     size_t l0 = std::min(row_blocks, max_group);
     if (ln) l0 = std::max<size_t>(1, std::min(l0, ln_local / (v.mr * s.k)));
-    const size_t splits = (units + batches - 1) / batches;
+    size_t splits = 1;
+    while (splits < col_blocks && (batches * splits) % units != 0 && batches * splits < 4 * units) ++splits;
     size_t l1 = (col_blocks + splits - 1) / splits;
     while (l1 > 1 && l0 * l1 > max_group) l1 = (l1 + 1) / 2;
     global = Range(row_blocks, col_blocks, batches);
