@@ -182,6 +182,48 @@ TEST_CASE(
     CHECK(file_hash(o.configs_dir + "/" + stem + ".yaml").substr(0, 12) == hash);
 }
 
+// The deactivation sentence judges the paper's two readings apart: a mean drop, and a drop
+// from every primitive (each beyond 0.10 BLEU-4, as one seed has no spread to test against).
+TEST_CASE("reproduce: the deactivation study says whether the mean drops and whether every primitive counts",
+          "[reproduce]") {
+  TempDir dir("reproduce-deactivation");
+  Reproducer rep(test_device(), options(dir, "small", kTableConfigs));
+  const RunSpec run{kDeactivationRow, kCorpus, 0, true};
+  CHECK_THAT(table_markdown(rep, "deactivation"), Catch::Contains("Not run yet."));
+  auto with_changes = [&](const std::vector<double>& changes) {
+    json r = made_up_result(rep, run, 5.0);
+    json& d = r["deactivation"];
+    d["scores"] = {{"bleu4", 5.0}, {"rouge_l", 20.0}};
+    d["dtw"] = 9.0;
+    double sum = 0;
+    for (size_t e = 0; e < changes.size(); ++e) {
+      d["experts"].push_back({{"expert", (int)e},
+                              {"scores", {{"bleu4", 5.0 + changes[e]}, {"rouge_l", 20.0}}},
+                              {"score_changes", {{"bleu4", changes[e]}}},
+                              {"dtw", 9.1},
+                              {"dtw_change", 0.1}});
+      sum += changes[e];
+    }
+    d["mean_score_changes"] = {{"bleu4", sum / (double)changes.size()}};
+    put(rep, run, r);
+    return table_markdown(rep, "deactivation");
+  };
+  std::string md = with_changes({-0.5, -0.3, -1.2});
+  CHECK_THAT(md, Catch::Contains("| 2 | 3.80 | -1.20 |"));
+  CHECK_THAT(md, Catch::Contains("the mean change is -0.67, which supports a mean drop"));
+  CHECK_THAT(md, Catch::Contains("Of the 3 removals, 3 lower BLEU-4 by more than 0.10, 0 raise it"));
+  CHECK_THAT(md, Catch::Contains("expert 2's -1.20 is 60% of all the drops"));
+  CHECK_THAT(md, Catch::Contains("That supports the claim that every primitive contributes."));
+  // One primitive carrying the drop, the others flat or better: a mean drop, but not every one.
+  md = with_changes({-4.0, 0.05, 0.3, -0.02});
+  CHECK_THAT(md, Catch::Contains("which supports a mean drop"));
+  CHECK_THAT(md,
+             Catch::Contains("1 lowers BLEU-4 by more than 0.10, 1 raises it by more than 0.10 and 2 move"));
+  CHECK_THAT(md, Catch::Contains("That contradicts the claim that every primitive contributes: 3 of them"));
+  md = with_changes({0.4, 0.2});
+  CHECK_THAT(md, Catch::Contains("the mean change is +0.30, which contradicts a mean drop"));
+}
+
 TEST_CASE("reproduce: the README's tables go between the scale's markers", "[reproduce]") {
   const std::string readme =
       "# x\n<!-- momp reproduce small: begin -->\nold\n<!-- momp reproduce small: end -->\ny\n";

@@ -382,10 +382,17 @@ std::string deactivation_table(const Reproducer& rep) {
   const json& d = (*r)["deactivation"];
   g.rows.push_back({"none", fixed(at(d, "/scores/bleu4")), "", fixed(at(d, "/scores/rouge_l")),
                     fixed(at(d, "/dtw"), 4), ""});
-  int drops = 0, n = 0;
+  // A removal counts as a drop or a rise beyond kFlat BLEU-4 (one seed: no spread to test
+  // against), and the claim that every primitive contributes needs a drop from each.
+  constexpr double kFlat = 0.10;
+  int drops = 0, rises = 0, n = 0, largest = -1;
+  double summed_drops = 0, largest_drop = 0;
   for (const json& e : d.at("experts")) {
     const double change = at(e, "/score_changes/bleu4");
-    drops += change < 0;
+    drops += change < -kFlat;
+    rises += change > kFlat;
+    if (change < 0) summed_drops -= change;
+    if (change < largest_drop) largest_drop = change, largest = e.at("expert").get<int>();
     ++n;
     g.rows.push_back({std::to_string(e.at("expert").get<int>()), fixed(at(e, "/scores/bleu4")),
                       difference(change), fixed(at(e, "/scores/rouge_l")), fixed(at(e, "/dtw"), 4),
@@ -395,8 +402,17 @@ std::string deactivation_table(const Reproducer& rep) {
   o << g.str() << "\n"
     << "The paper reports that removing one primitive lowers BLEU-4 by 0.83 on average. Here the mean change "
        "is "
-    << difference(mean_change) << " (" << drops << " of " << n << " removals lower it), which "
-    << (mean_change < 0 ? "supports" : "contradicts") << " the claim that every primitive contributes.\n\n"
+    << difference(mean_change) << ", which " << (mean_change < 0 ? "supports" : "contradicts")
+    << " a mean drop. Of the " << n << " removals, " << drops << (drops == 1 ? " lowers" : " lower")
+    << " BLEU-4 by more than " << fixed(kFlat) << ", " << rises << (rises == 1 ? " raises" : " raise")
+    << " it by more than " << fixed(kFlat) << " and " << n - drops - rises
+    << (n - drops - rises == 1 ? " moves" : " move") << " it less";
+  if (largest >= 0 && summed_drops > 0)
+    o << "; expert " << largest << "'s " << difference(largest_drop) << " is "
+      << (int)std::lround(100.0 * -largest_drop / summed_drops) << "% of all the drops";
+  o << ". That " << (drops == n ? "supports" : "contradicts") << " the claim that every primitive contributes"
+    << (drops == n ? "" : ": " + std::to_string(n - drops) + " of them change little or help when removed")
+    << ".\n\n"
     << signature(rep, prov, false);
   return o.str();
 }
