@@ -22,8 +22,9 @@ Var layer_norm(Tape& tape, const Var& x, const Var& gain, const Var& bias, float
 }
 
 bool defer_pre_norm(const Tape& tape, size_t rows, size_t cols) {
-  // A decoding step's rows (its batch). More would be normalised again by each of a product's
-  // column work-groups (kernels/gemm.cl, LN), which the step's few rows make cheap.
+  // A decoding step's rows (its batch), where the fused products were measured
+  // (docs/benchmarks.md, Decoding: the layer norms at batch 32); a larger forward, an
+  // evaluation's, keeps the separate norm and the products tuned for its rows.
   constexpr size_t kMaxRows = 64;
   if (tape.recording() || rows == 0 || rows > kMaxRows) return false;
   GemmSpec linear;  // the products that read a pre-norm: Linears, x W^T

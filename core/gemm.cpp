@@ -20,16 +20,15 @@ namespace {
 constexpr size_t kNtRowsMax = 16, kNtRowBlock = 8;
 // Up to this many rows the tiled kernel walks the rows first (kernels/gemm.cl, ROWS): a
 // decoding step's batch. On the AVX2 machine a batch-32 PT T2P step's 32 x 2048 x 512 products
-// took 17% less device time that way, with their layer norm fused (docs/benchmarks.md,
-// Decoding: the layer norms at batch 32).
+// took about a fifth less device time that way, with their layer norm fused
+// (docs/benchmarks.md, Decoding: the layer norms at batch 32).
 constexpr size_t kRowsFirstMax = 64;
 // gemm_nt_rows's LN_KMAX: a fused layer norm's rows live in SR * 1024 floats of local memory.
 constexpr size_t kLayerNormMaxK = 1024;
 // gemm's LN_LOCAL: the floats of local memory that hold a work-group's rows of a fused layer
-// norm, all the device has up to 128 KB (a work-group of 4 blocks of 8 rows at K = 1024, the
-// tuned groups at the models' K <= 512), at least the 32 KB OpenCL 1.2 promises. Fewer would
-// shrink the tuned work-groups: PT T2P's K = 512 products at half the rows per group ran its
-// batch-32 step about 3% slower (docs/benchmarks.md, Decoding: the layer norms at batch 32).
+// norm, all the device has up to 128 KB (every row of a 32-row step at K = 1024, of a 64-row one
+// at the models' K <= 512), at least the 32 KB OpenCL 1.2 promises. Less splits a step's rows
+// over several groups, and each reads the weights again.
 size_t layer_norm_local(const DeviceInfo& info) {
   return std::max<size_t>(8192, std::min<uint64_t>(info.local_mem_bytes / 4, 32768));
 }
