@@ -170,14 +170,18 @@ const char* kGemmFields = R"("mr": 6, "nv": 1, "mr_kblocked": 6, "nv_kblocked": 
 // Every (MR, NV) the reader allows, one program each for the general edge path (M < MR and
 // M > MR not a multiple, N not a multiple of 16 NV, K through the KU loop and its tail, batched,
 // per-batch bias, beta), KU and the transposes cycled; the k-blocked path on half of them (both
-// NV parities of every MR), the fast path and the narrow one (N < 16) once per MR.
-TEST_CASE("gemm tuning: every allowed MR x NV block matches the reference and the default's bits",
-          "[gemm][tuning]") {
+// NV parities of every MR), the fast path and the narrow one (N < 16) once per MR. The blocks
+// are numbered over all MR and split by MR into four test cases: with a cold PoCL cache the 50
+// blocks' programs took longer than ctest's 300 s on 2 cores beside other work.
+namespace {
+
+int check_blocks(int mr_lo, int mr_hi) {
   Device& d = test::test_device();
   const int kus[] = {1, 2, 4, 8, 16};
-  int i = 0;
+  int i = 0, checked = 0;
   for (int mr = 1; mr <= 16; ++mr)
     for (int nv = 1; nv <= 4 && mr * nv <= 32; ++nv, ++i) {
+      if (mr < mr_lo || mr > mr_hi) continue;
       const int ku = kus[i % 5];
       const bool ta = (mr + nv) % 2 == 1, tb = (i / 2) % 2 == 1;
       const size_t m = mr, n = 16 * nv, k = ku;
@@ -187,8 +191,34 @@ TEST_CASE("gemm tuning: every allowed MR x NV block matches the reference and th
       if (nv == 1) shapes.push_back({1, 2 * m + 3, 5, k + 2, !ta, tb});  // narrow
       if (nv == 2) shapes.push_back({2, 2 * m, 2 * n, 2 * k + 1, !ta, false});  // fast path
       check_tuning(d, block(mr, nv, ku), shapes);
+      ++checked;
     }
   CHECK(i == 50);
+  return checked;
+}
+
+}  // namespace
+
+TEST_CASE("gemm tuning: every allowed MR x NV block with MR 1-4 matches the reference and the default's bits",
+          "[gemm][tuning]") {
+  CHECK(check_blocks(1, 4) == 16);
+}
+
+TEST_CASE("gemm tuning: every allowed MR x NV block with MR 5-8 matches the reference and the default's bits",
+          "[gemm][tuning]") {
+  CHECK(check_blocks(5, 8) == 16);
+}
+
+TEST_CASE(
+    "gemm tuning: every allowed MR x NV block with MR 9-12 matches the reference and the default's bits",
+    "[gemm][tuning]") {
+  CHECK(check_blocks(9, 12) == 10);  // NV up to 3 at MR 9 and 10, up to 2 from 11
+}
+
+TEST_CASE(
+    "gemm tuning: every allowed MR x NV block with MR 13-16 matches the reference and the default's bits",
+    "[gemm][tuning]") {
+  CHECK(check_blocks(13, 16) == 8);
 }
 
 // The shipped entries, the fallbacks and a few extremes through every variant: fast and edge
