@@ -33,6 +33,12 @@ size_t layer_norm_local(const DeviceInfo& info) {
   return std::max<size_t>(8192, std::min<uint64_t>(info.local_mem_bytes / 4, 32768));
 }
 
+// The longest rows the tiled kernel normalises: one register block of rows (the tuning's MR)
+// must fit in its LN_LOCAL floats.
+size_t tiled_layer_norm_max_k(const DeviceInfo& info) {
+  return std::min(kLayerNormMaxK, layer_norm_local(info) / (size_t)info.tuning.gemm.mr);
+}
+
 // The GEMMs gemm_nt_rows runs: few rows times B^T.
 bool nt_rows(const GemmSpec& s) { return s.trans_b && !s.trans_a && s.m <= kNtRowsMax; }
 
@@ -130,8 +136,7 @@ void check_fits(const char* what, const Tensor& t, size_t rows, size_t cols, con
 }  // namespace
 
 bool gemm_fuses_layer_norm(const GemmSpec& s, const DeviceInfo& info) {
-  return !s.trans_a && s.k > 0 && s.k <= kLayerNormMaxK &&
-         (nt_rows(s) || (size_t)info.tuning.gemm.mr * s.k <= layer_norm_local(info));
+  return !s.trans_a && s.k > 0 && s.k <= (nt_rows(s) ? kLayerNormMaxK : tiled_layer_norm_max_k(info));
 }
 
 void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Tensor& c, const Tensor& bias,
@@ -154,8 +159,8 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   if (ln) {
     MOMP_REQUIRE(gemm_fuses_layer_norm(s, info), ShapeError,
                  "gemm: a fused layer norm needs op(A) = A and 1 <= K <= "
-                     << std::min(kLayerNormMaxK, ln_local / (size_t)tuning.mr) << " (K <= " << kLayerNormMaxK
-                     << " at most " << kNtRowsMax << " rows with op(B) = B^T), got M=" << s.m << " K=" << s.k
+                     << tiled_layer_norm_max_k(info) << " (K <= " << kLayerNormMaxK << " at most "
+                     << kNtRowsMax << " rows with op(B) = B^T), got M=" << s.m << " K=" << s.k
                      << (s.trans_a ? " trans_a" : "") << (s.trans_b ? "" : " without trans_b"));
     MOMP_REQUIRE(ln->eps >= 0, ShapeError, "gemm: layer norm eps " << ln->eps << " is negative");
     const GemmOperand ln_op{s.k, ln->stride_outer, ln->stride_inner};

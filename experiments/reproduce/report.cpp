@@ -392,7 +392,10 @@ std::string deactivation_table(const Reproducer& rep) {
     drops += change < -kFlat;
     rises += change > kFlat;
     if (change < 0) summed_drops -= change;
-    if (change < largest_drop) largest_drop = change, largest = e.at("expert").get<int>();
+    if (change < largest_drop) {
+      largest_drop = change;
+      largest = e.at("expert").get<int>();
+    }
     ++n;
     g.rows.push_back({std::to_string(e.at("expert").get<int>()), fixed(at(e, "/scores/bleu4")),
                       difference(change), fixed(at(e, "/scores/rouge_l")), fixed(at(e, "/dtw"), 4),

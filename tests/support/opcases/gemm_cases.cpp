@@ -11,6 +11,7 @@
 #include "core/gemm.hpp"
 #include "core/layer_norm.hpp"
 #include "tests/support/opcase.hpp"
+#include "tests/support/opcases/nn_case_util.hpp"
 #include "tests/support/openblas_peer.hpp"
 
 namespace momp {
@@ -463,21 +464,16 @@ class GemmLayerNormCase : public OpCase {
     gemm_strided(spec_, x_t_, w_t_, y_, bias_t_, Tensor(), &ln);
   }
   CloseReport check() override {
-    std::vector<double> want(m_ * n_), xn(k_);
-    for (size_t i = 0; i < m_; ++i) {
-      const float* row = &x_[i * k_];
-      double mu = 0, var = 0;
-      for (size_t p = 0; p < k_; ++p) mu += row[p];
-      mu /= (double)k_;
-      for (size_t p = 0; p < k_; ++p) var += (row[p] - mu) * (row[p] - mu);
-      const double rs = 1.0 / std::sqrt(var / (double)k_ + kEps);
-      for (size_t p = 0; p < k_; ++p) xn[p] = (row[p] - mu) * rs * gain_[p] + beta_[p];
+    // The normalised rows of x in double, then their product with W.
+    const std::vector<double> xn = nn_ref::layer_norm(nn_cases::to_double(x_), nn_cases::to_double(gain_),
+                                                      nn_cases::to_double(beta_), m_, k_, kEps);
+    std::vector<double> want(m_ * n_);
+    for (size_t i = 0; i < m_; ++i)
       for (size_t j = 0; j < n_; ++j) {
         double sum = bias_[j];
-        for (size_t p = 0; p < k_; ++p) sum += xn[p] * (tb_ ? w_[j * k_ + p] : w_[p * n_ + j]);
+        for (size_t p = 0; p < k_; ++p) sum += xn[i * k_ + p] * (tb_ ? w_[j * k_ + p] : w_[p * n_ + j]);
         want[i * n_ + j] = sum;
       }
-    }
     // The normalised rows are O(3) and carry the layer norm's float error (~K ulp, its own op
     // case's 1e-5), which the K-term product sums: 1e-4 relative and absolute covers K = 512.
     return merge({require_close(y_.tensor().to_host(), want, 1e-4, 1e-4, "y"), y_.check_guards("y")});
