@@ -77,6 +77,22 @@ size_t k_block(const GemmTuning& t, bool trans_a, size_t k) {
   return t.kc > 0 && trans_a && k >= (size_t)t.kc_from_k ? (size_t)t.kc : 0;
 }
 
+// The k-blocked variant packs op(A) and B into k-panels first (kernels/gemm.cl PACK,
+// pack_panels) where the tuning asks for it: one more launch and a copy of both operands, which
+// on the AVX2 machine made a training step's weight gradients about a third faster
+// (docs/benchmarks.md, The weight gradients: packed k-panels).
+struct PackedOperand {
+  Tensor t;
+  GemmOperand op;
+};
+PackedOperand packed_buffer(Device& dev, const GemmOperand& op, size_t cols, size_t panel, size_t k,
+                            size_t outer, size_t inner) {
+  const size_t d_outer = op.stride_outer ? outer : 1, d_inner = op.stride_inner ? inner : 1;
+  const size_t mat = round_up(cols, panel) * k;
+  return {Tensor::empty(dev, {d_outer * d_inner * mat}),
+          GemmOperand{panel, op.stride_outer ? d_inner * mat : 0, op.stride_inner ? mat : 0}};
+}
+
 // Local sizes from a small fixed set (PoCL compiles once per local size: docs/kernels.md, PoCL
 // performance notes): dimension 0 walks up to local_cols (8) column blocks of one row block, so
 // the MR rows of A stay in L1 while B streams from L2; dimension 1 takes local_rows (8) row
@@ -243,7 +259,33 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   }
 
   const size_t kc = k_block(tuning, s.trans_a, s.k);
-  const GemmVariant v = choose_variant(tuning, s.m, s.n, kc > 0);
+  GemmVariant v = choose_variant(tuning, s.m, s.n, kc > 0);
+  const size_t col_blocks = (s.n + 16 * v.nv - 1) / (16 * v.nv);
+  const size_t row_blocks = (s.m + v.mr - 1) / v.mr;
+  Range global(col_blocks, row_blocks, batches);
+  Range local = gemm_local(tuning, col_blocks, row_blocks, kc > 0, std::max(1u, dev.info().compute_units),
+                           dev.info().max_work_group);
+  const bool pack = tuning.pack && kc > 0;
+  Tensor a_used = a;
+  GemmOperand a_op = s.a;
+  if (pack) {
+    v.narrow = false;  // the panels are padded with zeros to whole vectors
+    const size_t nr = 16 * v.nv, a_panels = (s.m + v.mr - 1) / v.mr, b_panels = (s.n + nr - 1) / nr;
+    PackedOperand pa = packed_buffer(dev, s.a, s.m, v.mr, s.k, outer, inner);
+    PackedOperand pb = packed_buffer(dev, b_op, s.n, nr, s.k, outer, inner);
+    label("pack for gemm");
+    dev.kernel("gemm", "pack_panels", KernelOptions().def("PANEL_A", (long)v.mr).def("PANEL_B", (long)nr))
+        .launch(Range(a_panels + b_panels, (s.k + 15) / 16, batches), Range(1, 8, 1), (unsigned)s.k,
+                (unsigned)inner, (unsigned)s.m, (unsigned)a_panels, a, (uint64_t)s.a.ld,
+                (uint64_t)s.a.stride_outer, (uint64_t)s.a.stride_inner, pa.t, (uint64_t)pa.op.stride_outer,
+                (uint64_t)pa.op.stride_inner, (unsigned)s.n, b_used, (uint64_t)b_op.ld,
+                (uint64_t)b_op.stride_outer, (uint64_t)b_op.stride_inner, pb.t, (uint64_t)pb.op.stride_outer,
+                (uint64_t)pb.op.stride_inner);
+    a_used = pa.t;
+    a_op = pa.op;
+    b_used = pb.t;
+    b_op = pb.op;
+  }
   KernelOptions opts;
   opts.def("MR", (long)v.mr)
       .def("NV", (long)v.nv)
@@ -252,6 +294,7 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
       .def("EDGE", v.edge ? 1 : 0)
       .def("NARROW", v.narrow ? 1 : 0)
       .def("KC", (long)kc);
+  if (pack) opts.def("PACK", 1L);
   // Few rows (a decoding step's Linears above gemm_nt_rows's 16) walk the rows first
   // (kernels/gemm.cl, ROWS), and so does a fused layer norm, whose rows a group holds.
   const bool rows_first = !s.trans_a && kc == 0 && (ln || s.m <= kRowsFirstMax);
@@ -259,11 +302,6 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   if (ln) opts.def("LN", 1L).def("LN_LOCAL", (long)ln_local);
   Kernel k = dev.kernel("gemm", "gemm", opts);
   label(ln ? "gemm+layer_norm" : "gemm");
-  const size_t col_blocks = (s.n + 16 * v.nv - 1) / (16 * v.nv);
-  const size_t row_blocks = (s.m + v.mr - 1) / v.mr;
-  Range global(col_blocks, row_blocks, batches);
-  Range local = gemm_local(tuning, col_blocks, row_blocks, kc > 0, std::max(1u, dev.info().compute_units),
-                           dev.info().max_work_group);
   if (rows_first) {
     // A group takes every row block (for a fused layer norm, all that fit in LN_LOCAL floats:
     // gemm_fuses_layer_norm guarantees one) and the column blocks of a matrix, split only as
@@ -281,8 +319,8 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
     global = Range(row_blocks, col_blocks, batches);
     local = Range(l0, l1, 1);
   }
-  k.launch(global, local, (unsigned)s.m, (unsigned)s.n, (unsigned)s.k, s.alpha, s.beta, (unsigned)inner, a,
-           (uint64_t)s.a.ld, (uint64_t)s.a.stride_outer, (uint64_t)s.a.stride_inner, b_used,
+  k.launch(global, local, (unsigned)s.m, (unsigned)s.n, (unsigned)s.k, s.alpha, s.beta, (unsigned)inner,
+           a_used, (uint64_t)a_op.ld, (uint64_t)a_op.stride_outer, (uint64_t)a_op.stride_inner, b_used,
            (uint64_t)b_op.ld, (uint64_t)b_op.stride_outer, (uint64_t)b_op.stride_inner, c, (uint64_t)s.c.ld,
            (uint64_t)s.c.stride_outer, (uint64_t)s.c.stride_inner, (unsigned)(bias.defined() ? 1 : 0), bias_t,
            (uint64_t)s.bias.stride_outer, (uint64_t)s.bias.stride_inner, r_t, (uint64_t)r_op.ld,

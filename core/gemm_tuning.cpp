@@ -39,7 +39,8 @@ const std::vector<Field>& fields() {
                                        {"kc", &GemmTuning::kc, {}, 0, 8192},
                                        {"kc_from_k", &GemmTuning::kc_from_k, {}, 1, 1 << 30},
                                        {"local_cols", &GemmTuning::local_cols, {1, 2, 4, 8, 16}, 0, 0},
-                                       {"local_rows", &GemmTuning::local_rows, {1, 2, 4, 8, 16, 32}, 0, 0}};
+                                       {"local_rows", &GemmTuning::local_rows, {1, 2, 4, 8, 16, 32}, 0, 0},
+                                       {"pack", &GemmTuning::pack, {0, 1}, 0, 0}};
   return f;
 }
 
@@ -74,7 +75,10 @@ const std::vector<Shipped>& shipped() {
   // broadcast of A. `momp tune` on an AMD EPYC Zen 3 (PoCL pthread-haswell, 2 cores) kept that
   // block and chose KU4 and 4 row blocks a work-group: 1.156x the earlier guess (KU8 WG8x8)
   // over the model's GEMM mix (docs/tuning.md, The shipped entries).
-  const GemmTuning avx2{6, 1, 6, 1, 4, 256, 1024, 8, 4};
+  // Packing the k-blocked products' panels (PACK) made the weight gradients about a quarter
+  // faster there (docs/benchmarks.md, The weight gradients: packed k-panels); AVX-512 is not
+  // measured with it yet.
+  const GemmTuning avx2{6, 1, 6, 1, 4, 256, 1024, 8, 4, 1};
   static const std::vector<Shipped> table = {
       {{"* | * | *HSTR: *-skylake-avx512"}, avx512},
       {{"* | * | *HSTR: *-cascadelake", "* | * | *HSTR: *-cooperlake", "* | * | *HSTR: *-icelake-server",
@@ -137,6 +141,7 @@ std::string GemmTuning::str() const {
      << kc;
   if (kc > 0) os << "@" << kc_from_k;
   os << " WG" << local_cols << "x" << local_rows;
+  if (pack) os << " PACK";
   return os.str();
 }
 

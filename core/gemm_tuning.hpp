@@ -18,7 +18,7 @@ struct DeviceInfo;
 /// k-blocked one (op(A) = A^T with a long reduction: the weight gradients), each with its own
 /// register block. Ranges (validate): mr 1..16, nv 1..4, mr * nv <= 32 (float16 accumulators),
 /// ku in {1, 2, 4, 8, 16}, kc 0 (never k-block) or 16..8192, kc_from_k 1..2^30, local_cols in
-/// {1, 2, 4, 8, 16}, local_rows in {1, 2, 4, 8, 16, 32}.
+/// {1, 2, 4, 8, 16}, local_rows in {1, 2, 4, 8, 16, 32}, pack 0 or 1.
 struct GemmTuning {
   int mr = 8, nv = 2;                    ///< plain variant: MR rows x 16*NV columns per work-item
   int mr_kblocked = 8, nv_kblocked = 3;  ///< the k-blocked variant's block
@@ -27,11 +27,14 @@ struct GemmTuning {
   int kc_from_k = 1024;                  ///< k-block op(A) = A^T GEMMs with K >= this
   int local_cols = 8;                    ///< work-group: at most this many column blocks
   int local_rows = 8;  ///< plain variant: row blocks per work-group (halved for parallelism)
+  /// k-blocked variant: copy each k-block into __local k-panels first (kernels/gemm.cl PACK),
+  /// where the work-group's panels fit the device's local memory
+  int pack = 0;
 
   bool operator==(const GemmTuning& o) const;
   bool operator!=(const GemmTuning& o) const { return !(*this == o); }
   /// "gemm MR8/8 NV2/3 KU8 KC256@1024 WG8x8": plain/k-blocked block, unroll, k-block and its
-  /// threshold (KC0 when off), work-group caps.
+  /// threshold (KC0 when off), work-group caps; " PACK" after it when pack is on.
   std::string str() const;
   nlohmann::json to_json() const;
 };

@@ -25,6 +25,12 @@
 //   LN     1: A's rows are layer-normalised first (a decoding step's pre-norm Linear), once
 //          per work-group into local memory; TA 0 only, and in gemm implies ROWS (a group
 //          holds the rows it normalises)
+//   PACK   1: A and B are k-panels from pack_panels below (TA 1 with KC: the weight gradients'
+//          long reductions): the MR columns of op(A)^T a work-item reads are K x MR contiguous
+//          floats from A + m0 * K, its NR columns of B K x NR from B + n0 * K, padded with zeros
+//          to whole panels; the host passes lda = MR and ldb = NR. Read in place, A's and B's
+//          rows lie a few KB apart, fall into the same few L1 sets, and a k-block of them does
+//          not stay in L1 (docs/benchmarks.md, The weight gradients: packed k-panels)
 // op(B) is always B stored [K, N] (row stride ldb); the host transposes B for trans_b, except
 // for few rows of A, which gemm_nt_rows below multiplies without the transpose.
 // A GPU wants a different shape: float4 vectors, 16x16 work-groups and A/B tiles in __local
@@ -59,6 +65,12 @@
 #endif
 #ifndef ROWS
 #define ROWS 0
+#endif
+#ifndef PACK
+#define PACK 0
+#endif
+#if PACK && (!TA || NARROW || ROWS)
+#error "packed k-panels are for op(A) = A^T, whole column vectors, column blocks first"
 #endif
 #if LN && TA
 #error "a fused layer norm normalises rows of A stored [M, K] (TA 0)"
@@ -119,16 +131,21 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
   const uint z = get_global_id(2);
   const ulong zo = z / inner_count, zi = z % inner_count;
 
-#if EDGE
+#if EDGE && !PACK
   // Shift the last blocks back inside the matrix; the overlapping part belongs to the
-  // neighbour block, which computes the same values in the same order.
+  // neighbour block, which computes the same values in the same order. (The panels are padded:
+  // a packed block needs no shift, and it too stores only its own elements.)
   const uint me = M >= MR ? min(m0, M - MR) : 0;
   const uint ne = N >= NR ? min(n0, N - NR) : 0;
 #else
   const uint me = m0, ne = n0;
 #endif
 
+#if PACK
+  __global const float* B = AT(b) + zo * b_so + zi * b_si + (ulong)ne * K;
+#else
   __global const float* B = AT(b) + zo * b_so + zi * b_si + ne;
+#endif
 #if LN
 #define A_SPACE __local
 #define A_LD K
@@ -139,7 +156,9 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
 #endif
   // A starts at row `me`; aoff[r] is the offset of row me + r from there (clamped when M < MR,
   // so every load stays inside the matrix): r * lda (K for LN) for TA 0, r for TA 1.
-#if TA
+#if PACK
+  __global const float* A = AT(a) + zo * a_so + zi * a_si + (ulong)me * K;
+#elif TA
   __global const float* A = AT(a) + zo * a_so + zi * a_si + me;
 #elif !LN
   __global const float* A = AT(a) + zo * a_so + zi * a_si + (ulong)me * lda;
@@ -147,7 +166,7 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
   ulong aoff[MR];
 #pragma unroll
   for (int r = 0; r < MR; ++r) {
-#if EDGE
+#if EDGE && !PACK
     const ulong dr = min(me + r, M - 1) - me;
 #else
     const ulong dr = r;
@@ -363,6 +382,59 @@ __kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float
     if (beta != 0.0f) y += beta * R[(ulong)(m0 + r) * ldr + n];  // beta == 0 never reads R
     if (has_bias) y += bias[n];
     C[(ulong)(m0 + r) * ldc + n] = relu ? fmax(y, 0.0f) : y;
+  }
+}
+
+// The k-panels of gemm's PACK, for A and B in one launch: panel p of a K x cols matrix (row
+// stride ld) is its columns [p * W, p * W + W) as K x W contiguous floats from dst + p * K * W,
+// zeros past the last column, with W = PANEL_A for A's a_panels panels and PANEL_B for B's.
+// Work-item (panel, 16-row block, z): panels [0, a_panels) are A's, the rest B's. An operand
+// shared across a batch level (stride 0) is packed once, by the items with index 0 there.
+#ifndef PANEL_A
+#define PANEL_A 8
+#endif
+#ifndef PANEL_B
+#define PANEL_B 16
+#endif
+#define PACK_PANEL(W)                                                          \
+  {                                                                            \
+    const uint c0 = p * (W), width = min(cols - c0, (uint)(W));                \
+    __global const float* s = src + (ulong)k0 * ld + c0;                       \
+    __global float* d = dst + ((ulong)p * K + k0) * (W);                       \
+    for (uint k = 0; k < rows; ++k, s += ld, d += (W)) {                       \
+      if (width == (W)) {                                                      \
+        _Pragma("unroll") for (uint j = 0; j < (W); ++j) d[j] = s[j];          \
+      } else {                                                                 \
+        for (uint j = 0; j < (W); ++j) d[j] = j < width ? s[j] : 0.0f;        \
+      }                                                                        \
+    }                                                                          \
+  }
+__kernel void pack_panels(const uint K, const uint inner_count, const uint a_cols, const uint a_panels,
+                          CTENSOR(float, a), const ulong lda, const ulong a_so, const ulong a_si,
+                          TENSOR(float, ap), const ulong ap_so, const ulong ap_si, const uint b_cols,
+                          CTENSOR(float, b), const ulong ldb, const ulong b_so, const ulong b_si,
+                          TENSOR(float, bp), const ulong bp_so, const ulong bp_si) {
+  const uint k0 = get_global_id(1) * 16;
+  if (k0 >= K) return;
+  const uint rows = min(K - k0, 16u);
+  const uint z = get_global_id(2);
+  const ulong zo = z / inner_count, zi = z % inner_count;
+  uint p = get_global_id(0);
+  if (p < a_panels) {
+    if ((a_so == 0 && zo > 0) || (a_si == 0 && zi > 0)) return;
+    const uint cols = a_cols;
+    const ulong ld = lda;
+    __global const float* src = AT(a) + zo * a_so + zi * a_si;
+    __global float* dst = AT(ap) + zo * ap_so + zi * ap_si;
+    PACK_PANEL(PANEL_A)
+  } else {
+    p -= a_panels;
+    if (p * PANEL_B >= b_cols || (b_so == 0 && zo > 0) || (b_si == 0 && zi > 0)) return;
+    const uint cols = b_cols;
+    const ulong ld = ldb;
+    __global const float* src = AT(b) + zo * b_so + zi * b_si;
+    __global float* dst = AT(bp) + zo * bp_so + zi * bp_si;
+    PACK_PANEL(PANEL_B)
   }
 }
 

@@ -163,7 +163,7 @@ void require_config_error(F f, std::initializer_list<std::string> parts) {
 }
 
 const char* kGemmFields = R"("mr": 6, "nv": 1, "mr_kblocked": 6, "nv_kblocked": 1, "ku": 4, "kc": 128,
-  "kc_from_k": 2048, "local_cols": 4, "local_rows": 8)";
+  "kc_from_k": 2048, "local_cols": 4, "local_rows": 8, "pack": 0)";
 
 }  // namespace
 
@@ -197,8 +197,6 @@ int check_blocks(int mr_lo, int mr_hi) {
   return checked;
 }
 
-}  // namespace
-
 TEST_CASE("gemm tuning: every allowed MR x NV block with MR 1-4 matches the reference and the default's bits",
           "[gemm][tuning]") {
   CHECK(check_blocks(1, 4) == 16);
@@ -221,11 +219,8 @@ TEST_CASE(
   CHECK(check_blocks(13, 16) == 8);
 }
 
-// The shipped entries, the fallbacks and a few extremes through every variant: fast and edge
-// paths for both transposes of A and B, M < MR, narrow N, K = 0 and 1, and the k-blocked
-// variant at the tuning's own threshold (or the plain one where k-blocking is off).
-TEST_CASE("gemm tuning: the shipped and fallback entries pass every variant", "[gemm][tuning]") {
-  Device& d = test::test_device();
+// The shipped entries, the fallbacks, and the largest and smallest blocks and work-groups.
+std::vector<GemmTuning> shipped_and_extreme_tunings() {
   std::vector<GemmTuning> tunings = {*shipped_gemm_tuning(tuning_key(fake_device("skylake-avx512"))),
                                      *shipped_gemm_tuning(tuning_key(fake_device("haswell"))),
                                      fallback_gemm_tuning(true), fallback_gemm_tuning(false)};
@@ -237,9 +232,27 @@ TEST_CASE("gemm tuning: the shipped and fallback entries pass every variant", "[
   tiny.local_cols = 1;
   tiny.local_rows = 1;
   tunings.push_back(tiny);
-  for (const GemmTuning& t : tunings) {
-    const size_t mr = t.mr, nr = 16 * t.nv, mk = t.mr_kblocked, nk = 16 * t.nv_kblocked;
-    const size_t kk = std::max(t.kc_from_k, 40);
+  return tunings;
+}
+
+// The k-blocked variant (op(A) = A^T from the tuning's threshold on): whole blocks, edges in
+// both directions with op(B) = B^T, and a batch of matrices with fewer rows than a block.
+std::vector<Mnk> k_blocked_shapes(const GemmTuning& t) {
+  const size_t mk = t.mr_kblocked, nk = 16 * t.nv_kblocked, kk = std::max(t.kc_from_k, 40);
+  return {{1, 2 * mk, nk, kk + 7, true, false},
+          {1, 3 * mk + 2, nk + 9, kk + 21, true, true},
+          {3, 5, 2 * nk + 3, kk + 1, true, false}};
+}
+
+}  // namespace
+
+// The shipped entries, the fallbacks and a few extremes through every variant: fast and edge
+// paths for both transposes of A and B, M < MR, narrow N, K = 0 and 1, and the k-blocked
+// variant at the tuning's own threshold (or the plain one where k-blocking is off).
+TEST_CASE("gemm tuning: the shipped and fallback entries pass every variant", "[gemm][tuning]") {
+  Device& d = test::test_device();
+  for (const GemmTuning& t : shipped_and_extreme_tunings()) {
+    const size_t mr = t.mr, nr = 16 * t.nv;
     std::vector<Mnk> shapes;
     for (int tr = 0; tr < 4; ++tr) {
       const bool ta = tr & 1, tb = tr & 2;
@@ -249,9 +262,19 @@ TEST_CASE("gemm tuning: the shipped and fallback entries pass every variant", "[
     }
     shapes.push_back({1, 5, 40, 0, false, false});  // K = 0: C = beta C + bias
     shapes.push_back({1, 9, 33, 1, true, false});
-    shapes.push_back({1, 2 * mk, nk, kk + 7, true, false});  // k-blocked
-    shapes.push_back({1, 3 * mk + 2, nk + 9, kk + 21, true, true});
+    for (const Mnk& s : k_blocked_shapes(t)) shapes.push_back(s);
     check_tuning(d, t, shapes);
+  }
+}
+
+// Packing the k-blocked variant's panels into local memory (kernels/gemm.cl PACK) changes
+// where each k step reads its operands, never the order of the sums: each entry, with packing
+// switched, gives the reference's values and the device's own bits.
+TEST_CASE("gemm tuning: packed and unpacked k-panels give the same bits", "[gemm][tuning]") {
+  Device& d = test::test_device();
+  for (GemmTuning t : shipped_and_extreme_tunings()) {
+    t.pack = !t.pack;
+    check_tuning(d, t, k_blocked_shapes(t));
   }
 }
 
@@ -264,8 +287,9 @@ TEST_CASE("gemm tuning: the shipped entries are their measured values and AVX2's
     const GemmTuning* avx2 = shipped_gemm_tuning(tuning_key(fake_device(target)));
     INFO(target);
     REQUIRE(avx2);
-    // Measured on a Zen 3 (docs/tuning.md); results and tables were made with these values.
-    CHECK(*avx2 == GemmTuning{6, 1, 6, 1, 4, 256, 1024, 8, 4});
+    // Measured on a Zen 3 (docs/tuning.md); results and tables were made with these values
+    // before packing (pack 1), which keeps every bit (the test above).
+    CHECK(*avx2 == GemmTuning{6, 1, 6, 1, 4, 256, 1024, 8, 4, 1});
     // A float16 is two ymm: accumulators plus a B row stay within 16 registers.
     CHECK(2 * avx2->mr * avx2->nv + 2 * avx2->nv <= 16);
     CHECK(2 * avx2->mr_kblocked * avx2->nv_kblocked + 2 * avx2->nv_kblocked <= 16);
@@ -292,6 +316,9 @@ TEST_CASE("gemm tuning: the device line shows the tuning and its source", "[gemm
   CHECK(info.tuning.gemm.str().rfind("gemm MR", 0) == 0);
   GemmTuning t;
   CHECK(t.str() == "gemm MR8/8 NV2/3 KU8 KC256@1024 WG8x8");
+  t.pack = 1;
+  CHECK(t.str() == "gemm MR8/8 NV2/3 KU8 KC256@1024 WG8x8 PACK");
+  t.pack = 0;
   t.kc = 0;
   CHECK(t.str() == "gemm MR8/8 NV2/3 KU8 KC0 WG8x8");
 }
@@ -299,7 +326,7 @@ TEST_CASE("gemm tuning: the device line shows the tuning and its source", "[gemm
 TEST_CASE("gemm tuning: a tuning file round-trips and merges entries", "[gemm][tuning]") {
   const fs::path dir = temp_dir("roundtrip");
   const std::string path = (dir / "sub" / "tuning.json").string();  // the parent is created
-  GemmTuning a{6, 1, 4, 2, 4, 128, 2048, 4, 16}, b{12, 2, 8, 3, 16, 0, 1024, 16, 2};
+  GemmTuning a{6, 1, 4, 2, 4, 128, 2048, 4, 16, 1}, b{12, 2, 8, 3, 16, 0, 1024, 16, 2, 0};
   write_tuning_entry(path, "dev A | 1 | v", a, {{"note", "first"}});
   write_tuning_entry(path, "dev B | 2 | v", b, nlohmann::json::object());
   GemmTuning got;
@@ -398,6 +425,8 @@ TEST_CASE("gemm tuning: a malformed tuning file is an error naming the file and 
          {path, "dev X | 1 | v", "gemm.mr", "17", "1..16"});
   s = ok;
   expect(entry(s.replace(s.find("\"nv\": 1"), 7, "\"nv\": 0")), {path, "gemm.nv", "0"});
+  s = ok;
+  expect(entry(s.replace(s.find("\"pack\": 0"), 9, "\"pack\": 2")), {path, "gemm.pack", "2", "one of 0 1"});
   s = ok;
   expect(entry(s.replace(s.find("\"ku\": 4"), 7, "\"ku\": 3")), {path, "gemm.ku", "3", "one of 1 2 4 8 16"});
   s = ok;

@@ -229,11 +229,16 @@ GemmTuneResult tune_gemm(Device& d, const GemmTuneOptions& o, std::FILE* log) {
   wgrad_base.nv_kblocked = r.before.gemm.nv_kblocked;
   wgrad_base.kc = r.before.gemm.kc > 0 ? r.before.gemm.kc : 256;
   wgrad_base.kc_from_k = r.before.gemm.kc_from_k;
+  wgrad_base.pack = r.before.gemm.pack;
   GemmTuning wgrad = step(d, r, "wgrad", wgrad_base, {}, o.quick, tm, log,
                           [&](std::vector<GemmTuning>& list, const GemmTuning& base) {
                             GemmTuning none = base;
                             none.kc = 0;
+                            none.pack = 0;
                             add_unique(list, none);
+                            GemmTuning packed = base;
+                            packed.pack = !base.pack;
+                            add_unique(list, packed);
                             for (auto [mr, nv] : kBlocks) {
                               if (o.quick) break;
                               GemmTuning t = base;
