@@ -79,7 +79,7 @@ size_t k_block(const GemmTuning& t, bool trans_a, size_t k) {
 
 // The k-blocked variant packs op(A) and B into k-panels first (kernels/gemm.cl PACK,
 // pack_panels) where the tuning asks for it: one more launch and a copy of both operands, which
-// on the AVX2 machine made a training step's weight gradients about a third faster
+// on the AVX2 machine made a training step's weight gradients 1.3-1.5x faster, copy included
 // (docs/benchmarks.md, The weight gradients: packed k-panels).
 struct PackedOperand {
   Tensor t;

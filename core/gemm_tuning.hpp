@@ -27,8 +27,8 @@ struct GemmTuning {
   int kc_from_k = 1024;                  ///< k-block op(A) = A^T GEMMs with K >= this
   int local_cols = 8;                    ///< work-group: at most this many column blocks
   int local_rows = 8;  ///< plain variant: row blocks per work-group (halved for parallelism)
-  /// k-blocked variant: copy each k-block into __local k-panels first (kernels/gemm.cl PACK),
-  /// where the work-group's panels fit the device's local memory
+  /// k-blocked variant: 1 copies op(A) and B into contiguous k-panels first (one pack_panels
+  /// launch; kernels/gemm.cl PACK), 0 reads them in place
   int pack = 0;
 
   bool operator==(const GemmTuning& o) const;
