@@ -39,11 +39,13 @@ class WithTuning {
 struct Mnk {
   size_t batch, m, n, k;
   bool ta, tb;
+  bool shared_b = false;  // one 2-D B for every batch matrix
 };
 
 std::string shape_str(const Mnk& s) {
   return "batch=" + std::to_string(s.batch) + " M=" + std::to_string(s.m) + " N=" + std::to_string(s.n) +
-         " K=" + std::to_string(s.k) + " ta=" + std::to_string(s.ta) + " tb=" + std::to_string(s.tb);
+         " K=" + std::to_string(s.k) + " ta=" + std::to_string(s.ta) + " tb=" + std::to_string(s.tb) +
+         (s.shared_b ? " shared B" : "");
 }
 
 // Runs `s` on the device (C guarded against stray writes) and compares it with a double
@@ -52,10 +54,12 @@ std::string shape_str(const Mnk& s) {
 std::vector<float> run_checked(Device& d, const Mnk& s) {
   HostRng rng(s.batch * 7 + s.m * 131 + s.n * 17 + s.k + (s.ta ? 1 : 0) + (s.tb ? 2 : 0));
   const float beta = 0.5f;
-  std::vector<float> a = rng.uniform_vector(s.batch * s.m * s.k), b = rng.uniform_vector(s.batch * s.k * s.n),
+  const size_t b_mats = s.shared_b ? 1 : s.batch;
+  std::vector<float> a = rng.uniform_vector(s.batch * s.m * s.k), b = rng.uniform_vector(b_mats * s.k * s.n),
                      c0 = rng.uniform_vector(s.batch * s.m * s.n), bias = rng.uniform_vector(s.batch * s.n);
   Tensor ta = Tensor::from_host(d, s.ta ? Shape{s.batch, s.k, s.m} : Shape{s.batch, s.m, s.k}, a);
-  Tensor tb = Tensor::from_host(d, s.tb ? Shape{s.batch, s.n, s.k} : Shape{s.batch, s.k, s.n}, b);
+  const Shape b_shape = s.tb ? Shape{s.n, s.k} : Shape{s.k, s.n};
+  Tensor tb = Tensor::from_host(d, s.shared_b ? b_shape : Shape{s.batch, b_shape[0], b_shape[1]}, b);
   Tensor tbias = Tensor::from_host(d, {s.batch, s.n}, bias);
   GuardedTensor c(d, {s.batch, s.m, s.n});
   c.tensor().copy_from_host(c0);
@@ -69,7 +73,8 @@ std::vector<float> run_checked(Device& d, const Mnk& s) {
         double sum = 0, mag = 0;
         for (size_t p = 0; p < s.k; ++p) {
           const double x = s.ta ? a[(z * s.k + p) * s.m + i] : a[(z * s.m + i) * s.k + p];
-          const double y = s.tb ? b[(z * s.n + j) * s.k + p] : b[(z * s.k + p) * s.n + j];
+          const size_t zb = s.shared_b ? 0 : z;
+          const double y = s.tb ? b[(zb * s.n + j) * s.k + p] : b[(zb * s.k + p) * s.n + j];
           sum += x * y;
           mag += std::fabs(x * y);
         }
@@ -236,12 +241,14 @@ std::vector<GemmTuning> shipped_and_extreme_tunings() {
 }
 
 // The k-blocked variant (op(A) = A^T from the tuning's threshold on): whole blocks, edges in
-// both directions with op(B) = B^T, and a batch of matrices with fewer rows than a block.
+// both directions with op(B) = B^T, a batch of matrices with fewer rows than a block, and a
+// batch sharing one B.
 std::vector<Mnk> k_blocked_shapes(const GemmTuning& t) {
   const size_t mk = t.mr_kblocked, nk = 16 * t.nv_kblocked, kk = std::max(t.kc_from_k, 40);
   return {{1, 2 * mk, nk, kk + 7, true, false},
           {1, 3 * mk + 2, nk + 9, kk + 21, true, true},
-          {3, 5, 2 * nk + 3, kk + 1, true, false}};
+          {3, 5, 2 * nk + 3, kk + 1, true, false},
+          {2, mk + 3, nk + 1, kk + 5, true, false, true}};
 }
 
 }  // namespace
