@@ -60,12 +60,13 @@ struct GemmVariant {
 
 // The tuning's block (the k-blocked variant has its own: 8 x 48 on AVX-512 loads a third less of
 // A per FMA, 5-10% faster on the weight-gradient shapes), narrowed to the vectors N fills.
-GemmVariant choose_variant(const GemmTuning& t, size_t m, size_t n, bool k_blocked) {
+// Packed operands (`packed`) are padded with zeros to whole vectors, so never narrow.
+GemmVariant choose_variant(const GemmTuning& t, size_t m, size_t n, bool k_blocked, bool packed) {
   GemmVariant v{};
   v.mr = (size_t)(k_blocked ? t.mr_kblocked : t.mr);
   v.nv = std::max<size_t>(1, std::min<size_t>(k_blocked ? t.nv_kblocked : t.nv, n / 16));
-  v.narrow = n < 16 * v.nv;
-  v.edge = v.narrow || m % v.mr != 0 || n % (16 * v.nv) != 0;
+  v.narrow = !packed && n < 16 * v.nv;
+  v.edge = n < 16 * v.nv || m % v.mr != 0 || n % (16 * v.nv) != 0;
   return v;
 }
 
@@ -77,20 +78,17 @@ size_t k_block(const GemmTuning& t, bool trans_a, size_t k) {
   return t.kc > 0 && trans_a && k >= (size_t)t.kc_from_k ? (size_t)t.kc : 0;
 }
 
-// The k-blocked variant packs op(A) and B into k-panels first (kernels/gemm.cl PACK,
-// pack_panels) where the tuning asks for it: one more launch and a copy of both operands, which
-// on the AVX2 machine made a training step's weight gradients 1.3-1.5x faster, copy included
-// (docs/benchmarks.md, The weight gradients: packed k-panels).
-struct PackedOperand {
+// A scratch copy of an operand (the trans_b transpose, the k-panels): `mat` floats for each
+// distinct matrix of `op`'s batch (a batch stride of 0 shares one), rows `ld` apart.
+struct ScratchOperand {
   Tensor t;
   GemmOperand op;
 };
-PackedOperand packed_buffer(Device& dev, const GemmOperand& op, size_t cols, size_t panel, size_t k,
-                            size_t outer, size_t inner) {
+ScratchOperand batch_scratch(Device& dev, const GemmOperand& op, size_t outer, size_t inner, size_t mat,
+                             size_t ld) {
   const size_t d_outer = op.stride_outer ? outer : 1, d_inner = op.stride_inner ? inner : 1;
-  const size_t mat = round_up(cols, panel) * k;
   return {Tensor::empty(dev, {d_outer * d_inner * mat}),
-          GemmOperand{panel, op.stride_outer ? d_inner * mat : 0, op.stride_inner ? mat : 0}};
+          GemmOperand{ld, op.stride_outer ? d_inner * mat : 0, op.stride_inner ? mat : 0}};
 }
 
 // Local sizes from a small fixed set (PoCL compiles once per local size: docs/kernels.md, PoCL
@@ -245,9 +243,10 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
       b_op = kept->op;
     } else {
       // Rows padded to 16 floats: every float16 load of B is then cache-line aligned.
-      const size_t ld = round_up(s.n, 16), mat = s.k * ld;
-      b_used = Tensor::empty(dev, {d_outer * d_inner * mat});
-      b_op = GemmOperand{ld, s.b.stride_outer ? d_inner * mat : 0, s.b.stride_inner ? mat : 0};
+      const size_t ld = round_up(s.n, 16);
+      ScratchOperand t_b = batch_scratch(dev, s.b, outer, inner, s.k * ld, ld);
+      b_used = t_b.t;
+      b_op = t_b.op;
       Kernel t = dev.kernel("gemm", "transpose");
       label("transpose for gemm");
       t.launch(Range((s.k + 15) / 16, (s.n + 15) / 16, d_outer * d_inner), Range(4, 4, 1), (unsigned)s.n,
@@ -259,24 +258,28 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   }
 
   const size_t kc = k_block(tuning, s.trans_a, s.k);
-  GemmVariant v = choose_variant(tuning, s.m, s.n, kc > 0);
+  // The k-blocked variant packs op(A) and B into k-panels first (kernels/gemm.cl PACK,
+  // pack_panels) where the tuning asks for it: one more launch and a copy of both operands, which
+  // on the AVX2 machine made a training step's weight gradients 1.3-1.5x faster, copy included
+  // (docs/benchmarks.md, The weight gradients: packed k-panels).
+  const bool pack = tuning.pack && kc > 0;
+  const GemmVariant v = choose_variant(tuning, s.m, s.n, kc > 0, pack);
   const size_t col_blocks = (s.n + 16 * v.nv - 1) / (16 * v.nv);
   const size_t row_blocks = (s.m + v.mr - 1) / v.mr;
   Range global(col_blocks, row_blocks, batches);
   Range local = gemm_local(tuning, col_blocks, row_blocks, kc > 0, std::max(1u, dev.info().compute_units),
                            dev.info().max_work_group);
-  const bool pack = tuning.pack && kc > 0;
   Tensor a_used = a;
   GemmOperand a_op = s.a;
   if (pack) {
-    v.narrow = false;  // the panels are padded with zeros to whole vectors
-    const size_t nr = 16 * v.nv, a_panels = (s.m + v.mr - 1) / v.mr, b_panels = (s.n + nr - 1) / nr;
-    PackedOperand pa = packed_buffer(dev, s.a, s.m, v.mr, s.k, outer, inner);
-    PackedOperand pb = packed_buffer(dev, b_op, s.n, nr, s.k, outer, inner);
+    // Panel p of A (B) is row block (column block) p: row_blocks + col_blocks panels in all.
+    const size_t nr = 16 * v.nv;
+    ScratchOperand pa = batch_scratch(dev, s.a, outer, inner, row_blocks * v.mr * s.k, v.mr);
+    ScratchOperand pb = batch_scratch(dev, b_op, outer, inner, col_blocks * nr * s.k, nr);
     label("pack for gemm");
     dev.kernel("gemm", "pack_panels", KernelOptions().def("PANEL_A", (long)v.mr).def("PANEL_B", (long)nr))
-        .launch(Range(a_panels + b_panels, (s.k + 15) / 16, batches), Range(1, 8, 1), (unsigned)s.k,
-                (unsigned)inner, (unsigned)s.m, (unsigned)a_panels, a, (uint64_t)s.a.ld,
+        .launch(Range(row_blocks + col_blocks, (s.k + 15) / 16, batches), Range(1, 8, 1), (unsigned)s.k,
+                (unsigned)inner, (unsigned)s.m, (unsigned)row_blocks, a, (uint64_t)s.a.ld,
                 (uint64_t)s.a.stride_outer, (uint64_t)s.a.stride_inner, pa.t, (uint64_t)pa.op.stride_outer,
                 (uint64_t)pa.op.stride_inner, (unsigned)s.n, b_used, (uint64_t)b_op.ld,
                 (uint64_t)b_op.stride_outer, (uint64_t)b_op.stride_inner, pb.t, (uint64_t)pb.op.stride_outer,

@@ -274,8 +274,8 @@ TEST_CASE("gemm tuning: the shipped and fallback entries pass every variant", "[
   }
 }
 
-// Packing the k-blocked variant's panels into local memory (kernels/gemm.cl PACK) changes
-// where each k step reads its operands, never the order of the sums: each entry, with packing
+// Packing the k-blocked variant's operands into k-panels (pack_panels, kernels/gemm.cl PACK)
+// changes where each k step reads them, never the order of the sums: each entry, with packing
 // switched, gives the reference's values and the device's own bits.
 TEST_CASE("gemm tuning: packed and unpacked k-panels give the same bits", "[gemm][tuning]") {
   Device& d = test::test_device();
@@ -294,8 +294,8 @@ TEST_CASE("gemm tuning: the shipped entries are their measured values and AVX2's
     const GemmTuning* avx2 = shipped_gemm_tuning(tuning_key(fake_device(target)));
     INFO(target);
     REQUIRE(avx2);
-    // Measured on a Zen 3 (docs/tuning.md); results and tables were made with these values
-    // before packing (pack 1), which keeps every bit (the test above).
+    // Measured on a Zen 3 (docs/tuning.md). Results and tables were made with these values
+    // while pack was still 0; pack 1 keeps every bit (the packed k-panels test above).
     CHECK(*avx2 == GemmTuning{6, 1, 6, 1, 4, 256, 1024, 8, 4, 1});
     // A float16 is two ymm: accumulators plus a B row stay within 16 registers.
     CHECK(2 * avx2->mr * avx2->nv + 2 * avx2->nv <= 16);
