@@ -28,7 +28,7 @@ struct GemmTuning {
   int local_cols = 8;                    ///< work-group: at most this many column blocks
   int local_rows = 8;  ///< plain variant: row blocks per work-group (halved for parallelism)
   /// k-blocked variant: 1 copies op(A) and B into contiguous k-panels first (one pack_panels
-  /// launch; kernels/gemm.cl PACK), 0 reads them in place
+  /// launch; kernels/gemm.cl PACK_A and PACK_B), 0 reads them in place
   int pack = 0;
 
   bool operator==(const GemmTuning& o) const;

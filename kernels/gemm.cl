@@ -25,12 +25,14 @@
 //   LN     1: A's rows are layer-normalised first (a decoding step's pre-norm Linear), once
 //          per work-group into local memory; TA 0 only, and in gemm implies ROWS (a group
 //          holds the rows it normalises)
-//   PACK   1: A and B are k-panels from pack_panels below (TA 1 with KC: the weight gradients'
-//          long reductions): the MR columns of op(A)^T a work-item reads are K x MR contiguous
-//          floats from A + m0 * K, its NR columns of B K x NR from B + n0 * K, padded with zeros
-//          to whole panels; the host passes lda = MR and ldb = NR. Read in place, A's and B's
-//          rows lie a few KB apart, fall into the same few L1 sets, and a k-block of them does
-//          not stay in L1 (docs/benchmarks.md, The weight gradients: packed k-panels)
+//   PACK_B 1: B is k-panels from pack_panels below: the NR columns of B a work-item reads are
+//          K x NR contiguous floats from B + n0 * K, padded with zeros to whole panels; the host
+//          passes ldb = NR. Read in place, B's rows lie a few KB apart and fall into the same
+//          few L1 sets, so a block of them does not stay in L1 (docs/benchmarks.md, The weight
+//          gradients: packed k-panels). The weight gradients' long reductions (TA 1 with KC)
+//          and a decode's frozen weights (core/gemm.hpp, FrozenWeights) read B this way
+//   PACK_A 1: A likewise (TA 1 only, with PACK_B for the weight gradients): the MR columns of
+//          op(A)^T a work-item reads are K x MR contiguous floats from A + m0 * K (lda = MR)
 // op(B) is always B stored [K, N] (row stride ldb); the host transposes B for trans_b, except
 // for few rows of A, which gemm_nt_rows below multiplies without the transpose.
 // A GPU wants a different shape: float4 vectors, 16x16 work-groups and A/B tiles in __local
@@ -66,11 +68,17 @@
 #ifndef ROWS
 #define ROWS 0
 #endif
-#ifndef PACK
-#define PACK 0
+#ifndef PACK_A
+#define PACK_A 0
 #endif
-#if PACK && (!TA || NARROW || ROWS)
-#error "packed k-panels are for op(A) = A^T, whole column vectors, column blocks first"
+#ifndef PACK_B
+#define PACK_B 0
+#endif
+#if PACK_A && (!TA || ROWS)
+#error "packed k-panels of A are for op(A) = A^T, column blocks first"
+#endif
+#if PACK_B && NARROW
+#error "packed k-panels of B are whole column vectors"
 #endif
 #if LN && TA
 #error "a fused layer norm normalises rows of A stored [M, K] (TA 0)"
@@ -131,17 +139,21 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
   const uint z = get_global_id(2);
   const ulong zo = z / inner_count, zi = z % inner_count;
 
-#if EDGE && !PACK
   // Shift the last blocks back inside the matrix; the overlapping part belongs to the
   // neighbour block, which computes the same values in the same order. (The panels are padded:
   // a packed block needs no shift, and it too stores only its own elements.)
+#if EDGE && !PACK_A
   const uint me = M >= MR ? min(m0, M - MR) : 0;
+#else
+  const uint me = m0;
+#endif
+#if EDGE && !PACK_B
   const uint ne = N >= NR ? min(n0, N - NR) : 0;
 #else
-  const uint me = m0, ne = n0;
+  const uint ne = n0;
 #endif
 
-#if PACK
+#if PACK_B
   __global const float* B = AT(b) + zo * b_so + zi * b_si + (ulong)ne * K;
 #else
   __global const float* B = AT(b) + zo * b_so + zi * b_si + ne;
@@ -156,7 +168,7 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
 #endif
   // A starts at row `me`; aoff[r] is the offset of row me + r from there (clamped when M < MR,
   // so every load stays inside the matrix): r * lda (K for LN) for TA 0, r for TA 1.
-#if PACK
+#if PACK_A
   __global const float* A = AT(a) + zo * a_so + zi * a_si + (ulong)me * K;
 #elif TA
   __global const float* A = AT(a) + zo * a_so + zi * a_si + me;
@@ -166,7 +178,7 @@ __kernel void gemm(const uint M, const uint N, const uint K, const float alpha, 
   ulong aoff[MR];
 #pragma unroll
   for (int r = 0; r < MR; ++r) {
-#if EDGE && !PACK
+#if EDGE && !PACK_A
     const ulong dr = min(me + r, M - 1) - me;
 #else
     const ulong dr = r;
@@ -385,9 +397,10 @@ __kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float
   }
 }
 
-// The k-panels of gemm's PACK, for A and B in one launch: panel p of a K x cols matrix (row
-// stride ld) is its columns [p * W, p * W + W) as K x W contiguous floats from dst + p * K * W,
-// zeros past the last column, with W = PANEL_A for A's a_panels panels and PANEL_B for B's.
+// The k-panels of gemm's PACK_A and PACK_B, for A and B in one launch: panel p of a K x cols
+// matrix (row stride ld) is its columns [p * W, p * W + W) as K x W contiguous floats from
+// dst + p * K * W, zeros past the last column, with W = PANEL_A for A's a_panels panels (none
+// for a frozen weight, B alone) and PANEL_B for B's.
 // Work-item (panel, 16-row block, z): panels [0, a_panels) are A's, the rest B's. An operand
 // shared across a batch level (stride 0) is packed once, by the items with index 0 there.
 #ifndef PANEL_A

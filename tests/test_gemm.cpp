@@ -1,5 +1,6 @@
 // GEMM, batched GEMM and the bias gradient (core/gemm.hpp): the op-case families at test scope,
 // bad arguments, determinism, and a finite-difference check of the Linear backward.
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -137,12 +138,13 @@ TEST_CASE("Linear backward through gemm and bias_grad matches finite differences
   CHECK(rb.ok);
 }
 
-// A decode's frozen weights: the first GEMM on more than 16 rows transposes a held weight, the
-// later ones reuse the copy (one launch, the same bits); an operand it does not hold is
-// transposed every time, and a weight changed after the scope ends is read afresh.
+// A decode's frozen weights: the first GEMM on more than 16 rows transposes a held weight and
+// packs it into k-panels, the later ones reuse that copy (one launch, the same bits); an operand
+// it does not hold is transposed every time, and a weight changed after the scope ends is read
+// afresh. N = 37 leaves the last panel part empty (zeros) and its column block partly stored.
 TEST_CASE("FrozenWeights transposes a held weight once per scope", "[gemm]") {
   Device& d = test::test_device();
-  const size_t M = 40, K = 64, N = 48;
+  const size_t M = 40, K = 64, N = GENERATE(48, 37);
   Tensor a = filled(d, {M, K}, 21), w = filled(d, {N, K}, 22), other = filled(d, {N, K}, 23);
   auto host_nt = [&](const Tensor& x, const Tensor& b) {  // x b^T in double
     std::vector<float> xh = x.to_host(), bh = b.to_host(), c(M * N);
@@ -171,9 +173,12 @@ TEST_CASE("FrozenWeights transposes a held weight once per scope", "[gemm]") {
     FrozenWeights frozen(d, {w.storage()});
     CHECK(d.frozen_weights() == &frozen);
     CHECK_THROWS_WITH(FrozenWeights(d, {w.storage()}), Catch::Contains("one decode at a time"));
-    CHECK(launches_of(w, c1) == 2);
+    CHECK(launches_of(w, c1) == 3);  // transpose + pack + gemm
     CHECK(launches_of(w, c2) == 1);  // the kept copy
-    CHECK(frozen.bytes() == K * N * 4);
+    // The panels are the GEMM's column blocks (16 floats times the tuning's NV that N fills),
+    // padded with zeros.
+    const size_t nr = 16 * std::max<size_t>(1, std::min<size_t>(d.info().tuning.gemm.nv, N / 16));
+    CHECK(frozen.bytes() == (N + nr - 1) / nr * nr * K * 4);
     CHECK(launches_of(other, Tensor::empty(d, {M, N})) == 2);
     CHECK(launches_of(other, Tensor::empty(d, {M, N})) == 2);
   }
