@@ -226,70 +226,51 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   }
 
   const size_t kc = k_block(tuning, s.trans_a, s.k);
-  // The k-blocked variant packs op(A) and B into k-panels first (kernels/gemm.cl PACK_A and
-  // PACK_B, pack_panels) where the tuning asks for it: one more launch and a copy of both
-  // operands, which on the AVX2 machine made a training step's weight gradients 1.3-1.5x faster,
-  // copy included (docs/benchmarks.md, The weight gradients: packed k-panels).
-  const bool pack = tuning.pack && kc > 0;
-  // A decode's frozen weight (FrozenWeights) is kept as B's k-panels: its copy is made once per
-  // decode, and every step then reads each column block of the weight straight through.
-  FrozenWeights* frozen = s.trans_b && !s.trans_a && s.k > 0 ? dev.frozen_weights() : nullptr;
-  if (frozen && !frozen->holds(*b.storage())) frozen = nullptr;
-  const GemmVariant v = choose_variant(tuning, s.m, s.n, kc > 0, pack || frozen);
+  // The operands the tiled kernel reads as k-panels (kernels/gemm.cl PACK_A, PACK_B: each
+  // block's K x MR or K x NR floats contiguous, as OpenBLAS packs them). Read in place, a
+  // block's rows lie N (or M) floats apart, which at the models' power-of-two widths puts them in
+  // a few sets of L1 and L2 (docs/benchmarks.md, The GEMM's k-panels).
+  // - A transposed B is written straight into its panels: the copy is made anyway.
+  // - B stored [K, N] is packed in a launch of its own for an NN product above a decoding
+  //   step's rows: its B is a weight, small beside the product.
+  // - The k-blocked weight gradients pack op(A) and B where the tuning asks for it: on the AVX2
+  //   machine 1.3-1.5x faster, copy included (The weight gradients: packed k-panels).
+  const bool pack_a = tuning.pack && kc > 0;
+  const bool pack_b_alone = !s.trans_a && !s.trans_b && s.k > 0 && s.m > kRowsFirstMax;
+  const bool b_panels = pack_a || pack_b_alone || (s.trans_b && s.k > 0);
+  const GemmVariant v = choose_variant(tuning, s.m, s.n, kc > 0, b_panels);
   const size_t nr = 16 * v.nv;
   const size_t col_blocks = (s.n + nr - 1) / nr;
   const size_t row_blocks = (s.m + v.mr - 1) / v.mr;
-  // One pack_panels launch: B's k-panels into pb, and op(A)'s into pa unless it is null.
-  auto pack_launch = [&](const Tensor& a_src, const GemmOperand& a_src_op, const ScratchOperand* pa,
-                         const Tensor& b_src, const GemmOperand& b_src_op, const ScratchOperand& pb) {
-    const size_t a_panels = pa ? row_blocks : 0;
-    label("pack for gemm");
-    dev.kernel("gemm", "pack_panels", KernelOptions().def("PANEL_A", (long)v.mr).def("PANEL_B", (long)nr))
-        .launch(Range(a_panels + col_blocks, (s.k + 15) / 16, batches), Range(1, 8, 1), (unsigned)s.k,
-                (unsigned)inner, (unsigned)s.m, (unsigned)a_panels, a_src, (uint64_t)a_src_op.ld,
-                (uint64_t)a_src_op.stride_outer, (uint64_t)a_src_op.stride_inner, pa ? pa->t : pb.t,
-                (uint64_t)(pa ? pa->op.stride_outer : 0), (uint64_t)(pa ? pa->op.stride_inner : 0),
-                (unsigned)s.n, b_src, (uint64_t)b_src_op.ld, (uint64_t)b_src_op.stride_outer,
-                (uint64_t)b_src_op.stride_inner, pb.t, (uint64_t)pb.op.stride_outer,
-                (uint64_t)pb.op.stride_inner);
-  };
 
-  // op(B) = B^T: transpose into scratch [distinct outer, distinct inner, K, N] first, so the
-  // main kernel always reads B rows as vectors. The scratch returns to the pool when this
-  // function returns (the in-order queue runs the GEMM before any later user of the buffer),
-  // unless B is a decode's frozen weight: that copy, in k-panels, is kept for the decode.
+  // op(B) = B^T: transpose into scratch k-panels [distinct outer, distinct inner, col_blocks, K,
+  // NR] first, so the main kernel always reads B rows as vectors. The scratch returns to the
+  // pool when this function returns (the in-order queue runs the GEMM before any later user of
+  // the buffer), unless B is a decode's frozen weight (FrozenWeights): that copy is kept for the
+  // decode.
   Tensor b_used = b;
   GemmOperand b_op = s.b;
-  bool b_panels = false;
   if (s.trans_b && s.k > 0) {
     const size_t d_outer = s.b.stride_outer ? outer : 1, d_inner = s.b.stride_inner ? inner : 1;
+    FrozenWeights* frozen = dev.frozen_weights();
+    if (frozen && !frozen->holds(*b.storage())) frozen = nullptr;
     const FrozenWeights::Key key{b.storage().get(), b.offset(),       s.n,     s.k,    s.b.ld,
                                  s.b.stride_outer,  s.b.stride_inner, d_outer, d_inner};
     const FrozenWeights::Transposed* kept = frozen ? frozen->find(key) : nullptr;
     if (kept) {
       b_used = kept->t;
       b_op = kept->op;
-      b_panels = true;
     } else {
-      // Rows padded to 16 floats: every float16 load of B is then cache-line aligned.
-      const size_t ld = round_up(s.n, 16);
-      ScratchOperand t_b = batch_scratch(dev, s.b, outer, inner, s.k * ld, ld);
-      Kernel t = dev.kernel("gemm", "transpose");
+      ScratchOperand t_b = batch_scratch(dev, s.b, outer, inner, col_blocks * nr * s.k, nr);
       label("transpose for gemm");
-      t.launch(Range((s.k + 15) / 16, (s.n + 15) / 16, d_outer * d_inner), Range(4, 4, 1), (unsigned)s.n,
-               (unsigned)s.k, (unsigned)d_inner, b, (uint64_t)s.b.ld, (uint64_t)s.b.stride_outer,
-               (uint64_t)s.b.stride_inner, t_b.t, (uint64_t)ld, (uint64_t)t_b.op.stride_outer,
-               (uint64_t)t_b.op.stride_inner);
+      dev.kernel("gemm", "transpose", KernelOptions().def("PANEL_B", (long)nr))
+          .launch(Range((s.k + 15) / 16, col_blocks * nr / 16, d_outer * d_inner), Range(4, 4, 1),
+                  (unsigned)s.n, (unsigned)s.k, (unsigned)d_inner, b, (uint64_t)s.b.ld,
+                  (uint64_t)s.b.stride_outer, (uint64_t)s.b.stride_inner, t_b.t,
+                  (uint64_t)t_b.op.stride_outer, (uint64_t)t_b.op.stride_inner);
       b_used = t_b.t;
       b_op = t_b.op;
-      if (frozen) {
-        ScratchOperand pb = batch_scratch(dev, t_b.op, outer, inner, col_blocks * nr * s.k, nr);
-        pack_launch(b, s.b, nullptr, t_b.t, t_b.op, pb);
-        frozen->keep(key, {pb.t, pb.op});
-        b_used = pb.t;
-        b_op = pb.op;
-        b_panels = true;
-      }
+      if (frozen) frozen->keep(key, {b_used, b_op});
     }
   }
 
@@ -298,16 +279,25 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
                            dev.info().max_work_group);
   Tensor a_used = a;
   GemmOperand a_op = s.a;
-  if (pack) {
-    // Panel p of A (B) is row block (column block) p: row_blocks + col_blocks panels in all.
-    ScratchOperand pa = batch_scratch(dev, s.a, outer, inner, row_blocks * v.mr * s.k, v.mr);
-    ScratchOperand pb = batch_scratch(dev, b_op, outer, inner, col_blocks * nr * s.k, nr);
-    pack_launch(a, s.a, &pa, b_used, b_op, pb);
+  if (pack_a || pack_b_alone) {
+    // Panel p of A (B) is row block (column block) p; a transposed B is in its panels already.
+    const size_t a_count = pack_a ? row_blocks : 0, b_count = s.trans_b ? 0 : col_blocks;
+    ScratchOperand pa = pack_a ? batch_scratch(dev, s.a, outer, inner, row_blocks * v.mr * s.k, v.mr)
+                               : ScratchOperand{a, s.a};
+    ScratchOperand pb = s.trans_b ? ScratchOperand{b_used, b_op}
+                                  : batch_scratch(dev, b_op, outer, inner, col_blocks * nr * s.k, nr);
+    label("pack for gemm");
+    dev.kernel("gemm", "pack_panels", KernelOptions().def("PANEL_A", (long)v.mr).def("PANEL_B", (long)nr))
+        .launch(Range(a_count + b_count, (s.k + 15) / 16, batches), Range(1, 8, 1), (unsigned)s.k,
+                (unsigned)inner, (unsigned)s.m, (unsigned)a_count, a, (uint64_t)s.a.ld,
+                (uint64_t)s.a.stride_outer, (uint64_t)s.a.stride_inner, pa.t, (uint64_t)pa.op.stride_outer,
+                (uint64_t)pa.op.stride_inner, (unsigned)s.n, b_used, (uint64_t)b_op.ld,
+                (uint64_t)b_op.stride_outer, (uint64_t)b_op.stride_inner, pb.t, (uint64_t)pb.op.stride_outer,
+                (uint64_t)pb.op.stride_inner);
     a_used = pa.t;
     a_op = pa.op;
     b_used = pb.t;
     b_op = pb.op;
-    b_panels = true;
   }
   KernelOptions opts;
   opts.def("MR", (long)v.mr)
@@ -317,7 +307,7 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
       .def("EDGE", v.edge ? 1 : 0)
       .def("NARROW", v.narrow ? 1 : 0)
       .def("KC", (long)kc);
-  if (pack) opts.def("PACK_A", 1L);
+  if (pack_a) opts.def("PACK_A", 1L);
   if (b_panels) opts.def("PACK_B", 1L);
   // Few rows (a decoding step's Linears above gemm_nt_rows's 16) walk the rows first
   // (kernels/gemm.cl, ROWS), and so does a fused layer norm, whose rows a group holds.

@@ -1,8 +1,8 @@
 // GEMM: C = act(alpha * op(A) * op(B) + beta * R (+ bias[n])) with R = C or a separate
 // residual operand and act = ReLU or none (a Linear's epilogues), batched over a two-level
-// batch index z = outer * inner_count + inner (attention heads, experts), and the helpers it needs: a
-// batched transpose (op(B) = B^T is run as a transpose into scratch, then the same kernel) and
-// deterministic column sums (the bias gradient of a Linear).
+// batch index z = outer * inner_count + inner (attention heads, experts), and the helpers it needs:
+// the k-panels of its operands (pack_panels, and a batched transpose into them for op(B) = B^T)
+// and deterministic column sums (the bias gradient of a Linear).
 //
 // CPU-shaped for PoCL (docs/kernels.md, PoCL performance notes): each work-item keeps an
 // MR x 16*NV block of C in registers, with A broadcast from memory and B read as float16 rows; no
@@ -25,16 +25,15 @@
 //   LN     1: A's rows are layer-normalised first (a decoding step's pre-norm Linear), once
 //          per work-group into local memory; TA 0 only, and in gemm implies ROWS (a group
 //          holds the rows it normalises)
-//   PACK_B 1: B is k-panels from pack_panels below: the NR columns of B a work-item reads are
-//          K x NR contiguous floats from B + n0 * K, padded with zeros to whole panels; the host
-//          passes ldb = NR. Read in place, B's rows lie a few KB apart and fall into the same
-//          few L1 sets, so a block of them does not stay in L1 (docs/benchmarks.md, The weight
-//          gradients: packed k-panels). The weight gradients' long reductions (TA 1 with KC)
-//          and a decode's frozen weights (core/gemm.hpp, FrozenWeights) read B this way
+//   PACK_B 1: B is k-panels (pack_panels or transpose below): the NR columns of B a work-item
+//          reads are K x NR contiguous floats from B + n0 * K, padded with zeros to whole
+//          panels; the host passes ldb = NR. Read in place, B's rows lie a few KB apart and fall
+//          into the same few sets of L1 and L2, so a block of them does not stay in cache
+//          (docs/benchmarks.md, The GEMM's k-panels). 0: B stored [K, N], row stride ldb
 //   PACK_A 1: A likewise (TA 1 only, with PACK_B for the weight gradients): the MR columns of
 //          op(A)^T a work-item reads are K x MR contiguous floats from A + m0 * K (lda = MR)
-// op(B) is always B stored [K, N] (row stride ldb); the host transposes B for trans_b, except
-// for few rows of A, which gemm_nt_rows below multiplies without the transpose.
+// op(B) = B^T is always transposed into B's k-panels first, except for few rows of A, which
+// gemm_nt_rows below multiplies without the transpose (core/gemm.cpp chooses the layouts).
 // A GPU wants a different shape: float4 vectors, 16x16 work-groups and A/B tiles in __local
 // memory (coalesced loads); none of that helps PoCL, which is why it is not here.
 #include "common.h"
@@ -451,18 +450,21 @@ __kernel void pack_panels(const uint K, const uint inner_count, const uint a_col
   }
 }
 
-// dst[z][k, n] = src[z][n, k]: src is N x K (row stride lds), dst is K x N (row stride ldd).
-// One work-item per 16 x 16 tile, bounds-checked; z = outer * inner_count + inner.
+// dst[z][k, n] = src[z][n, k] in B's k-panels (gemm's PACK_B): src is N x K (row stride lds);
+// column n of dst lies in panel n / W at dst + (n / W) * K * W + k * W + n % W, W = PANEL_B (a
+// multiple of 16), and the panels are padded with zeros to whole panels. One work-item per
+// 16 x 16 tile (the tiles past N write the zeros); z = outer * inner_count + inner.
 __kernel void transpose(const uint N, const uint K, const uint inner_count,
                         CTENSOR(float, src), const ulong lds, const ulong s_so, const ulong s_si,
-                        TENSOR(float, dst), const ulong ldd, const ulong d_so, const ulong d_si) {
+                        TENSOR(float, dst), const ulong d_so, const ulong d_si) {
   const uint k0 = get_global_id(0) * 16;
   const uint n0 = get_global_id(1) * 16;
-  if (k0 >= K || n0 >= N) return;
+  if (k0 >= K || n0 >= (N + PANEL_B - 1) / PANEL_B * PANEL_B) return;
   const uint z = get_global_id(2);
   const ulong zo = z / inner_count, zi = z % inner_count;
   __global const float* S = AT(src) + zo * s_so + zi * s_si;
-  __global float* D = AT(dst) + zo * d_so + zi * d_si;
+  // The tile's 16 columns lie in one panel: row k of it starts at D + k * PANEL_B.
+  __global float* D = AT(dst) + zo * d_so + zi * d_si + (ulong)(n0 / PANEL_B) * K * PANEL_B + n0 % PANEL_B;
   if (k0 + 16 <= K && n0 + 16 <= N) {
     float16 rows[16];
 #pragma unroll
@@ -475,12 +477,13 @@ __kernel void transpose(const uint N, const uint K, const uint inner_count,
       float16 col = (float16)(t[0][j], t[1][j], t[2][j], t[3][j], t[4][j], t[5][j], t[6][j],
                               t[7][j], t[8][j], t[9][j], t[10][j], t[11][j], t[12][j], t[13][j],
                               t[14][j], t[15][j]);
-      vstore16(col, 0, D + (ulong)(k0 + j) * ldd + n0);
+      vstore16(col, 0, D + (ulong)(k0 + j) * PANEL_B);
     }
     return;
   }
   for (uint j = k0; j < min(k0 + 16, K); ++j)
-    for (uint i = n0; i < min(n0 + 16, N); ++i) D[(ulong)j * ldd + i] = S[(ulong)i * lds + j];
+    for (uint i = 0; i < 16; ++i)
+      D[(ulong)j * PANEL_B + i] = n0 + i < N ? S[(ulong)(n0 + i) * lds + j] : 0.0f;
 }
 
 // Column sums in a fixed order: y[p, col] = beta * y[p, col] + sum of x[r, col] (times w[r, col]

@@ -138,10 +138,10 @@ TEST_CASE("Linear backward through gemm and bias_grad matches finite differences
   CHECK(rb.ok);
 }
 
-// A decode's frozen weights: the first GEMM on more than 16 rows transposes a held weight and
-// packs it into k-panels, the later ones reuse that copy (one launch, the same bits); an operand
-// it does not hold is transposed every time, and a weight changed after the scope ends is read
-// afresh. N = 37 leaves the last panel part empty (zeros) and its column block partly stored.
+// A decode's frozen weights: the first GEMM on more than 16 rows transposes a held weight into
+// k-panels, the later ones reuse that copy (one launch, the same bits); an operand it does not
+// hold is transposed every time, and a weight changed after the scope ends is read afresh. N = 37 leaves the
+// last panel part empty (zeros) and its column block partly stored.
 TEST_CASE("FrozenWeights transposes a held weight once per scope", "[gemm]") {
   Device& d = test::test_device();
   const size_t M = 40, K = 64, N = GENERATE(48, 37);
@@ -173,7 +173,7 @@ TEST_CASE("FrozenWeights transposes a held weight once per scope", "[gemm]") {
     FrozenWeights frozen(d, {w.storage()});
     CHECK(d.frozen_weights() == &frozen);
     CHECK_THROWS_WITH(FrozenWeights(d, {w.storage()}), Catch::Contains("one decode at a time"));
-    CHECK(launches_of(w, c1) == 3);  // transpose + pack + gemm
+    CHECK(launches_of(w, c1) == 2);
     CHECK(launches_of(w, c2) == 1);  // the kept copy
     // The panels are the GEMM's column blocks (16 floats times the tuning's NV that N fills),
     // padded with zeros.

@@ -254,8 +254,9 @@ std::vector<Mnk> k_blocked_shapes(const GemmTuning& t) {
 }  // namespace
 
 // The shipped entries, the fallbacks and a few extremes through every variant: fast and edge
-// paths for both transposes of A and B, M < MR, narrow N, K = 0 and 1, and the k-blocked
-// variant at the tuning's own threshold (or the plain one where k-blocking is off).
+// paths for both transposes of A and B, M < MR, narrow N, K = 0 and 1, more rows than a
+// decoding step's, and the k-blocked variant at the tuning's own threshold (or the plain one
+// where k-blocking is off).
 TEST_CASE("gemm tuning: the shipped and fallback entries pass every variant", "[gemm][tuning]") {
   Device& d = test::test_device();
   for (const GemmTuning& t : shipped_and_extreme_tunings()) {
@@ -269,6 +270,11 @@ TEST_CASE("gemm tuning: the shipped and fallback entries pass every variant", "[
     }
     shapes.push_back({1, 5, 40, 0, false, false});  // K = 0: C = beta C + bias
     shapes.push_back({1, 9, 33, 1, true, false});
+    // Above a decoding step's 64 rows, where an NN product packs B into k-panels on its own
+    // and op(A) = A does not walk the rows first: a batch, an edge in both directions, a shared B.
+    shapes.push_back({2, 67, 2 * nr + 7, 33, false, false});
+    shapes.push_back({3, 70, nr + 1, 20, false, false, true});
+    shapes.push_back({1, 67, 2 * nr + 7, 33, false, true});
     for (const Mnk& s : k_blocked_shapes(t)) shapes.push_back(s);
     check_tuning(d, t, shapes);
   }
