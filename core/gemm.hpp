@@ -97,12 +97,12 @@ struct GemmStack {
 GemmStack gemm_stack(const std::vector<Tensor>& parts, size_t start, const std::string& name);
 
 /// A decode's weights held fixed: while one is alive on a device, a GEMM whose op(B) = B^T lies
-/// in one of `storages` (a model's parameter buffers) transposes that B once, packs it into the
-/// GEMM's k-panels (kernels/gemm.cl PACK_B: each column block's K x NR floats contiguous) and
-/// reuses the copy (kernels/gemm.cl reads B rows as vectors, so a GEMM on more than
-/// gemm_nt_rows's 16 rows transposes its B first). Without it a decoding step at batch 32
-/// transposes every weight it uses, each step. The scope's owner promises the buffers do not change while it
-/// lives (a decode: the step model's begin() to end()); one scope per device at a time.
+/// in one of `storages` (a model's parameter buffers) transposes that B into the GEMM's k-panels
+/// (kernels/gemm.cl PACK_B: each column block's K x NR floats contiguous) once and reuses the
+/// copy (a GEMM on more than gemm_nt_rows's 16 rows transposes its B first). Without it a
+/// decoding step at batch 32 transposes every weight it uses, each step. The scope's owner
+/// promises the buffers do not change while it lives (a decode: the step model's begin() to
+/// end()); one scope per device at a time.
 class FrozenWeights {
  public:
   FrozenWeights(Device& device, std::vector<std::shared_ptr<Storage>> storages);
