@@ -1,5 +1,5 @@
-// Host side of kernels/gemm.cl: shape checks, variant and launch-size choice, the trans_b
-// scratch transpose, and the two-pass bias gradient.
+// Host side of kernels/gemm.cl: shape checks, variant and launch-size choice, the operands'
+// k-panels (a trans_b B is transposed into them), and the two-pass bias gradient.
 #include "core/gemm.hpp"
 
 #include <algorithm>
@@ -237,7 +237,7 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   //   machine 1.3-1.5x faster, copy included (The weight gradients: packed k-panels).
   const bool pack_a = tuning.pack && kc > 0;
   const bool pack_b_alone = !s.trans_a && !s.trans_b && s.k > 0 && s.m > kRowsFirstMax;
-  const bool b_panels = pack_a || pack_b_alone || (s.trans_b && s.k > 0);
+  const bool b_panels = s.k > 0 && (pack_a || pack_b_alone || s.trans_b);
   const GemmVariant v = choose_variant(tuning, s.m, s.n, kc > 0, b_panels);
   const size_t nr = 16 * v.nv;
   const size_t col_blocks = (s.n + nr - 1) / nr;
@@ -282,6 +282,7 @@ void gemm_strided(const GemmSpec& s, const Tensor& a, const Tensor& b, const Ten
   if (pack_a || pack_b_alone) {
     // Panel p of A (B) is row block (column block) p; a transposed B is in its panels already.
     const size_t a_count = pack_a ? row_blocks : 0, b_count = s.trans_b ? 0 : col_blocks;
+    // Unpacked, A stays as it is (the kernel writes no A panel then).
     ScratchOperand pa = pack_a ? batch_scratch(dev, s.a, outer, inner, row_blocks * v.mr * s.k, v.mr)
                                : ScratchOperand{a, s.a};
     ScratchOperand pb = s.trans_b ? ScratchOperand{b_used, b_op}

@@ -75,9 +75,9 @@ const std::vector<Shipped>& shipped() {
   // broadcast of A. `momp tune` on an AMD EPYC Zen 3 (PoCL pthread-haswell, 2 cores) kept that
   // block and chose KU4 and 4 row blocks a work-group: 1.156x the earlier guess (KU8 WG8x8)
   // over the model's GEMM mix (docs/tuning.md, The shipped entries).
-  // Packing the k-blocked products' panels (PACK_A, PACK_B) made a training step's weight gradients
-  // 1.3-1.5x faster there (docs/benchmarks.md, The weight gradients: packed k-panels); AVX-512
-  // is not measured with it yet.
+  // Packing the k-blocked products' panels (PACK_A, PACK_B) made a training step's weight
+  // gradients 1.3-1.5x faster there (docs/benchmarks.md, The weight gradients: packed
+  // k-panels); AVX-512 is not measured with it yet.
   const GemmTuning avx2{6, 1, 6, 1, 4, 256, 1024, 8, 4, 1};
   static const std::vector<Shipped> table = {
       {{"* | * | *HSTR: *-skylake-avx512"}, avx512},

@@ -399,7 +399,7 @@ __kernel void gemm_nt_rows(const uint M, const uint N, const uint K, const float
 // The k-panels of gemm's PACK_A and PACK_B, for A and B in one launch: panel p of a K x cols
 // matrix (row stride ld) is its columns [p * W, p * W + W) as K x W contiguous floats from
 // dst + p * K * W, zeros past the last column, with W = PANEL_A for A's a_panels panels (none
-// for a frozen weight, B alone) and PANEL_B for B's.
+// when an NN product packs B alone) and PANEL_B for B's.
 // Work-item (panel, 16-row block, z): panels [0, a_panels) are A's, the rest B's. An operand
 // shared across a batch level (stride 0) is packed once, by the items with index 0 there.
 #ifndef PANEL_A

@@ -140,8 +140,8 @@ TEST_CASE("Linear backward through gemm and bias_grad matches finite differences
 
 // A decode's frozen weights: the first GEMM on more than 16 rows transposes a held weight into
 // k-panels, the later ones reuse that copy (one launch, the same bits); an operand it does not
-// hold is transposed every time, and a weight changed after the scope ends is read afresh. N = 37 leaves the
-// last panel part empty (zeros) and its column block partly stored.
+// hold is transposed every time, and a weight changed after the scope ends is read afresh.
+// N = 37 leaves the last panel partly zeros and its column block partly stored.
 TEST_CASE("FrozenWeights transposes a held weight once per scope", "[gemm]") {
   Device& d = test::test_device();
   const size_t M = 40, K = 64, N = GENERATE(48, 37);

@@ -280,9 +280,9 @@ TEST_CASE("gemm tuning: the shipped and fallback entries pass every variant", "[
   }
 }
 
-// Packing the k-blocked variant's operands into k-panels (pack_panels, kernels/gemm.cl PACK_A and PACK_B)
-// changes where each k step reads them, never the order of the sums: each entry, with packing
-// switched, gives the reference's values and the device's own bits.
+// Packing the k-blocked variant's operands into k-panels (pack_panels, kernels/gemm.cl PACK_A
+// and PACK_B) changes where each k step reads them, never the order of the sums: each entry,
+// with packing switched, gives the reference's values and the device's own bits.
 TEST_CASE("gemm tuning: packed and unpacked k-panels give the same bits", "[gemm][tuning]") {
   Device& d = test::test_device();
   for (GemmTuning t : shipped_and_extreme_tunings()) {
